@@ -25,7 +25,8 @@ import numpy as np
 from pyproj import Transformer
 
 import sprayplan as sp
-from sprayplan.export import ExportOptions, write_exports
+from sprayplan.export import ExportOptions
+from sprayplan.formats import write_exports
 from sprayplan.io import read_mission, write_plan_json
 
 HERE = Path(__file__).resolve().parent

@@ -243,12 +243,16 @@ def test_dose_without_flow_rate_warns(tmp_path, capsys):
 def test_a_write_failure_is_one_line_and_leaves_nothing(tmp_path, capsys, monkeypatch):
     import errno
 
-    import sprayplan.cli as cli
+    from sprayplan.io import atomic
 
-    def full(plan, path):
-        raise OSError(errno.ENOSPC, "No space left on device", str(path))
+    write_bytes = atomic.write_bytes
 
-    monkeypatch.setattr(cli, "write_plan_csv", full)
+    def full(path, data):
+        if path.name == "plan.csv":
+            raise OSError(errno.ENOSPC, "No space left on device", str(path))
+        return write_bytes(path, data)
+
+    monkeypatch.setattr(atomic, "write_bytes", full)
     out = tmp_path / "out"
     code, _, err = run(["plan", _trees(tmp_path), "--base", "0,0,0", "--iterations", "3",
                        "--out", out, "-q"], capsys)

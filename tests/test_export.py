@@ -18,8 +18,9 @@ from pymavlink import mavwp
 
 from sprayplan import Mission, Plan, cli, solve, validate
 from sprayplan.errors import InputError
-from sprayplan.export import ExportOptions, plan_missions, write_exports
+from sprayplan.export import ExportOptions, plan_missions
 from sprayplan.export import items as mi
+from sprayplan.formats import write_exports
 from sprayplan.io import read_mission, read_plan
 
 from .geo_data import BASE_L93, l93_csv, survey

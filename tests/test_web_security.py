@@ -23,10 +23,10 @@ with warnings.catch_warnings():
 
 from sprayplan.cli import main as cli_main
 from sprayplan.errors import InputError
+from sprayplan.formats import safe_cell
 from sprayplan.io import parse_mission_json
 from sprayplan.io.mission_json import json_depth
 from sprayplan.web import Limits, create_app
-from sprayplan.web.exports import safe_cell
 from sprayplan.web.security import COOKIE, host_name, is_loopback
 
 CSRF = {"X-Sprayplan": "1"}

@@ -12,7 +12,7 @@ from typing import Any
 
 import numpy as np
 
-from . import __version__
+from . import __version__, formats
 from .errors import InfeasibleError, InputError, PlanValidationError, SprayplanError
 from .fleet import DRONE_FIELDS, MAX_FLEET, PRESETS, Drone, parse_fleet
 from .heights import HeightModel
@@ -24,8 +24,6 @@ from .io import (
     read_mission,
     read_text,
     warn_hold_rounding,
-    write_plan_csv,
-    write_plan_json,
 )
 from .io._values import number, point
 from .io.output_set import check_out_dir, output_set
@@ -290,7 +288,7 @@ def _apply_motion_options(mission: Mission, args: argparse.Namespace) -> Mission
     return mission
 
 
-OUTPUT_NAMES = ("plan.json", "plan.csv", "routes.png")
+OUTPUT_NAMES = tuple(formats.output_names("plan"))  # plan.json, plan.csv, routes.png
 
 
 def _say(args: argparse.Namespace, text: str) -> None:
@@ -318,9 +316,7 @@ def plan_and_write(mission: Mission, args: argparse.Namespace) -> Result | None:
     """Check the output folder and options, solve (Ctrl-C ends the search and keeps the
     best plan), validate, write plan.json, plan.csv and routes.png (and the requested
     exports) as one set, print the summary. With --dry-run, only the checks."""
-    from .plot import write_route_map
-
-    formats, options = _export_request(args, mission)
+    exports, options = _export_request(args, mission)
     out = Path(args.out)
     check_out_dir(out, OUTPUT_NAMES)
     if args.time_limit is None and args.iterations is None:
@@ -361,16 +357,12 @@ def plan_and_write(mission: Mission, args: argparse.Namespace) -> Result | None:
             solver["max_iterations"] = args.iterations
         if interrupt.flag:
             solver["interrupted"] = True
-        exported: list[Path] = []
+        output = formats.Output(result.plan, solver, options,
+                                title=f"{mission.name or 'mission'}, {result.method}")
         with output_set(out) as tmp:  # all files or none
-            if formats:  # first: a plan that cannot be flown safely stops here
-                from .export import write_exports
-
-                exported = [out / p.name for p in write_exports(result.plan, tmp, formats, options)]
-            write_plan_json(result.plan, tmp / "plan.json", solver)
-            write_plan_csv(result.plan, tmp / "plan.csv")
-            write_route_map(result.plan, tmp / "routes.png",
-                            title=f"{mission.name or 'mission'}, {result.method}")
+            # exports first: a plan that cannot be flown safely stops here
+            exported = [out / p.name for p in formats.write_files(output, exports, tmp)]
+            formats.write_files(output, [f.key for f in formats.of("plan", geo=False)], tmp)
     _warn_idle(result)
     files = [out / n for n in OUTPUT_NAMES] + exported
     if args.json:
@@ -408,12 +400,11 @@ def _export_request(args: argparse.Namespace, mission: Mission) -> tuple[list[st
     """The export formats and options, checked before solving (so bad options fail fast)."""
     if not getattr(args, "export", None):
         return [], None
-    from .export import ExportOptions, parse_formats
+    from .export import ExportOptions, read_dem
     from .export.items import check_exportable
     from .plan import Plan
 
-    formats = parse_formats(args.export)
-    from .export import read_dem
+    keys = formats.parse_formats(args.export)
 
     options = ExportOptions(frame=args.frame, sprayer=args.sprayer, servo=args.servo,
                             pwm_on=args.pwm_on, pwm_off=args.pwm_off, end=args.end,
@@ -426,7 +417,7 @@ def _export_request(args: argparse.Namespace, mission: Mission) -> tuple[list[st
         from .export.items import check_dem
 
         check_dem(mission, options.dem)
-    return formats, options
+    return keys, options
 
 
 def cmd_plan(args: argparse.Namespace) -> int:
@@ -732,13 +723,7 @@ def cmd_simulate(args: argparse.Namespace) -> int:
     from .io import atomic, read_plan
     from .sim import campaign, check_history, simulate
     from .sim.events import Event, check_events, parse_battery, parse_fail, read_scenario
-    from .sim.output import (
-        campaign_lines,
-        coverage_line,
-        event_lines,
-        write_figures,
-        write_timeline,
-    )
+    from .sim.output import campaign_lines, coverage_line, event_lines
 
     if args.campaign is not None and args.campaign < 1:
         raise InputError(f"the campaign needs N >= 1 scenarios, got {args.campaign}",
@@ -757,7 +742,7 @@ def cmd_simulate(args: argparse.Namespace) -> int:
         events += read_scenario(args.scenario, m)
     check_events(events)
     out = check_out_dir(args.out, ["campaign.json"] if args.campaign is not None else
-                        ["timeline.json", "timeline.png", "routes.png"])
+                        formats.output_names("flight"))
     if args.campaign is not None:
         if events:
             raise InputError("a campaign draws its own events: drop --fail, --battery-factor, "
@@ -803,8 +788,9 @@ def cmd_simulate(args: argparse.Namespace) -> int:
     history = simulate(plan, events, budget=budget, rounds=rounds, seed=args.seed)
     report = check_history(history)
     with output_set(out) as tmp:
-        write_timeline(history, tmp / "timeline.json", report)
-        figures = [out / f.name for f in write_figures(history, tmp)]
+        written = formats.write_files(formats.Output(history.plan, history=history, report=report),
+                                      [f.key for f in formats.of("flight")], tmp)
+    figures = [out / p.name for p in written if p.suffix == ".png"]
     if not args.quiet:
         print("\n".join(event_lines(history) or ["no events: the plan flies as planned"]))
         print(coverage_line(history, report))

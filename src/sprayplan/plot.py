@@ -209,7 +209,3 @@ def save_figure(fig: Figure, path: str | os.PathLike[str], dpi: int = 110) -> No
             fig.savefig(tmp, dpi=dpi, format=os.path.splitext(str(path))[1].lstrip(".") or "png")
     finally:
         plt.close(fig)
-
-
-def write_route_map(plan: Plan, path: str | os.PathLike[str], title: str | None = None) -> None:
-    save_figure(route_figure(plan, title), path)

@@ -6,14 +6,10 @@ Drones, sorties and the order within a sortie count from 1, as in the file names
 
 from __future__ import annotations
 
-import json
-import os
-from pathlib import Path
 from typing import Any
 
 import numpy as np
 
-from ..io import atomic
 from ..plan import Plan
 from .items import SortieMission
 
@@ -54,8 +50,3 @@ def plan_geojson(plan: Plan, missions: list[SortieMission]) -> dict[str, Any]:
                            "working_time": met.sortie_times[sm.drone][sm.sortie]},
         })
     return {"type": "FeatureCollection", "features": feats}
-
-
-def write_plan_geojson(plan: Plan, missions: list[SortieMission],
-                       path: str | os.PathLike[str]) -> Path:
-    return atomic.write_text(path, json.dumps(plan_geojson(plan, missions), indent=1) + "\n")

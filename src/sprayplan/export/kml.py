@@ -4,11 +4,8 @@ the file names ``drone1_sortie1.plan``)."""
 
 from __future__ import annotations
 
-import os
 import xml.etree.ElementTree as ET
-from pathlib import Path
 
-from ..io import atomic
 from ..plan import Plan
 from .items import SortieMission
 
@@ -81,7 +78,3 @@ def plan_kml(plan: Plan, missions: list[SortieMission]) -> str:
         _sub(p, "coordinates", _coords([tuple(crowns[t])]))
     ET.indent(root)
     return '<?xml version="1.0" encoding="UTF-8"?>\n' + ET.tostring(root, encoding="unicode") + "\n"
-
-
-def write_plan_kml(plan: Plan, missions: list[SortieMission], path: str | os.PathLike[str]) -> Path:
-    return atomic.write_text(path, plan_kml(plan, missions))

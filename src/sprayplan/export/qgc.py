@@ -8,12 +8,8 @@ home position [lat, lon, alt AMSL] at the base, and one SimpleItem per MISSION_I
 
 from __future__ import annotations
 
-import json
-import os
-from pathlib import Path
 from typing import Any
 
-from ..io import atomic
 from .items import AUTOPILOTS, MAV_TYPE_QUADROTOR, ExportOptions, SortieMission
 
 
@@ -45,7 +41,3 @@ def plan_dict(sm: SortieMission, options: ExportOptions) -> dict[str, Any]:
         "geoFence": {"circles": [], "polygons": [], "version": 2},
         "rallyPoints": {"points": [], "version": 2},
     }
-
-
-def write_qgc_plan(sm: SortieMission, options: ExportOptions, path: str | os.PathLike[str]) -> Path:
-    return atomic.write_text(path, json.dumps(plan_dict(sm, options), indent=2) + "\n")

@@ -9,12 +9,8 @@ same tab-separated layout with 10 decimals; ``MAVWPLoader.load`` reads the file 
 
 from __future__ import annotations
 
-import os
-from pathlib import Path
-
 from pymavlink import mavutil, mavwp
 
-from ..io import atomic
 from .items import FRAME_GLOBAL, NAV_WAYPOINT, SortieMission
 
 
@@ -41,7 +37,3 @@ def wpl_text(loader: mavwp.MAVWPLoader) -> str:
             str(int(w.autocontinue)),
         ]))
     return "\n".join(lines) + "\n"
-
-
-def write_wpl(sm: SortieMission, path: str | os.PathLike[str]) -> Path:
-    return atomic.write_text(path, wpl_text(waypoint_loader(sm)))

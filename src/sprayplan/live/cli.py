@@ -98,9 +98,10 @@ def _stdin_commands(queue: Any) -> None:
 
 def cmd_fly(args: argparse.Namespace) -> int:
     from ..export.items import ExportOptions
-    from ..io import read_plan, read_text
+    from ..formats import FORMATS, Output
+    from ..io import atomic, read_plan, read_text
     from ..sim.check import check_history
-    from ..sim.output import coverage_line, write_timeline
+    from ..sim.output import coverage_line
     from .clock import ScaledClock
     from .control import FlyOptions, MissionControl
     from .link import LinkError
@@ -154,7 +155,8 @@ def cmd_fly(args: argparse.Namespace) -> int:
         mc.close()
     report = check_history(history, tol=1e-3)
     out = Path(args.out)
-    write_timeline(history, out / "flight-log.json", report)
+    log = FORMATS["timeline"].render(Output(history.plan, history=history, report=report))
+    atomic.write_bytes(out / "flight-log.json", log)
     print(coverage_line(history, report))
     for v in report.violations[:10]:
         print(f"  check: {v}")

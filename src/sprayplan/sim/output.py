@@ -1,11 +1,10 @@
-"""What a simulation writes: timeline.json, a Gantt-style timeline and a route map (PNG)."""
+"""What a simulation shows: the timeline (``sprayplan.timeline/1``), a Gantt-style chart and a
+map of the flown routes (the formats ``timeline``, ``timeline_png`` and ``flown_png`` of
+:mod:`sprayplan.formats` write them), and the lines the command line prints."""
 
 from __future__ import annotations
 
-import json
 import math
-import os
-from pathlib import Path
 from typing import Any
 
 import matplotlib
@@ -16,8 +15,7 @@ import numpy as np
 from matplotlib.figure import Figure
 from matplotlib.patches import Patch
 
-from ..io import atomic
-from ..plot import drone_colours, save_figure
+from ..plot import drone_colours
 from .check import HistoryReport
 from .engine import History
 
@@ -63,11 +61,6 @@ def timeline_dict(h: History, report: HistoryReport | None = None) -> dict[str, 
                         "reserve_breaches": [{"drone": k, "t": t, "battery": b}
                                              for k, t, b in report.reserve_breaches]}
     return out
-
-
-def write_timeline(h: History, path: str | os.PathLike[str],
-                   report: HistoryReport | None = None) -> Path:
-    return atomic.write_text(path, json.dumps(timeline_dict(h, report), indent=1) + "\n")
 
 
 def gantt_figure(h: History) -> Figure:
@@ -148,14 +141,6 @@ def map_figure(h: History) -> Figure:
     ax.legend(loc="best", fontsize=7)
     fig.tight_layout()
     return fig
-
-
-def write_figures(h: History, out: str | os.PathLike[str]) -> list[Path]:
-    out = Path(out)
-    paths = [out / "timeline.png", out / "routes.png"]
-    save_figure(gantt_figure(h), paths[0])
-    save_figure(map_figure(h), paths[1])
-    return paths
 
 
 # text for the command line ---------------------------------------------------------------------

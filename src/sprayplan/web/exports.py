@@ -1,163 +1,52 @@
-"""The download formats of a plan: a small registry, plus a zip of all of them.
+"""The web's downloads of a stored plan: every plan format of :mod:`sprayplan.formats`, and a
+zip of all of them.
 
-A format is a key, a label, a file-name suffix, a media type and a function ``(plan, solver) ->
-bytes``. Adding one is a single :func:`register` call; the API and the page list whatever is
-registered. The flight-software formats of ``sprayplan.export`` (per drone and sortie) come
-as zips of one file per sortie; they need a geo-referenced mission.
+A download's CSV cells are made safe for spreadsheets, and its route map is titled
+"name (method)" at 100 dpi. The flight-software formats (per drone and sortie, as zips of
+one file per sortie) need a geo-referenced mission.
 """
 
 from __future__ import annotations
 
-import csv
-import io
-import json
-import re
-import threading
-import zipfile
-from collections.abc import Callable
-from dataclasses import dataclass
+from collections.abc import Iterator, Mapping
 from typing import Any
 
-from ..errors import SprayplanError
-from ..io import plan_to_csv, plan_to_dict
+from .. import formats
+from ..formats import Format
 from ..plan import Plan
 
-Render = Callable[[Plan, dict[str, Any]], bytes]
+ExportFormat = Format
 
 
-@dataclass(frozen=True)
-class ExportFormat:
-    key: str
-    label: str
-    suffix: str  # appended to the download's stem: "trees_plan3" + ".csv"
-    media_type: str
-    render: Render
-    needs_geo: bool = False  # flight-software formats: only for a geo-referenced mission
+class _PlanFormats(Mapping[str, Format]):
+    """The registry's plan formats, by key, as registered (formats registered later too)."""
+
+    def __getitem__(self, key: str) -> Format:
+        fmt = formats.FORMATS[key]
+        if fmt.subject != "plan":
+            raise KeyError(key)
+        return fmt
+
+    def __iter__(self) -> Iterator[str]:
+        return iter([f.key for f in formats.of("plan")])
+
+    def __len__(self) -> int:
+        return len(formats.of("plan"))
 
 
-EXPORTS: dict[str, ExportFormat] = {}
+EXPORTS: Mapping[str, Format] = _PlanFormats()
 
 
-def register(key: str, label: str, suffix: str, media_type: str, render: Render,
-             needs_geo: bool = False) -> None:
-    if key == "zip" or not key.isidentifier():
-        raise ValueError(f"bad export key {key!r}")
-    EXPORTS[key] = ExportFormat(key, label, suffix, media_type, render, needs_geo)
+def _output(plan: Plan, solver: dict[str, Any]) -> formats.Output:
+    title = f"{plan.mission.name or 'mission'} ({solver.get('method', '')})"
+    return formats.Output(plan, solver, title=title, dpi=100, safe_cells=True)
 
 
-def _plan_json(plan: Plan, solver: dict[str, Any]) -> bytes:
-    return (json.dumps(plan_to_dict(plan, solver), indent=1) + "\n").encode()
-
-
-_plot_lock = threading.Lock()  # pyplot keeps global state
-
-
-def _routes_png(plan: Plan, solver: dict[str, Any]) -> bytes:
-    import matplotlib.pyplot as plt
-
-    from ..plot import route_figure
-
-    buf = io.BytesIO()
-    with _plot_lock:
-        fig = route_figure(plan, f"{plan.mission.name or 'mission'} ({solver.get('method', '')})")
-        try:
-            fig.savefig(buf, format="png", dpi=100)
-        finally:
-            plt.close(fig)
-    return buf.getvalue()
-
-
-_NUMBER = re.compile(r"[+-]?(?:\d+\.?\d*|\.\d+)(?:[eE][+-]?\d+)?")
-
-
-def safe_cell(cell: str) -> str:
-    """A cell a spreadsheet will not run as a formula: text starting with = + - @ (or a tab
-    or carriage return) gets a leading apostrophe; numbers such as -8.5 are left alone."""
-    if cell[:1] in ("=", "+", "-", "@", "\t", "\r") and not _NUMBER.fullmatch(cell):
-        return "'" + cell
-    return cell
-
-
-def safe_csv(text: str) -> str:
-    """CSV text with every cell made safe, and those that were changed quoted."""
-    buf = io.StringIO()
-    for row in csv.reader(io.StringIO(text)):
-        cells = []
-        for c in row:
-            s = safe_cell(c)
-            if s != c or any(ch in s for ch in ',"\n\r'):
-                s = '"' + s.replace('"', '""') + '"'
-            cells.append(s)
-        buf.write(",".join(cells) + "\n")
-    return buf.getvalue()
-
-
-register("json", "Plan JSON", ".json", "application/json", _plan_json)
-register("csv", "Plan CSV (one row per spray)", ".csv", "text/csv",
-         lambda plan, solver: safe_csv(plan_to_csv(plan)).encode())
-register("png", "Route map (PNG)", "_routes.png", "image/png", _routes_png)
-
-
-def _per_sortie(kind: str) -> Render:
-    """A zip with one QGC .plan or MAVLink .waypoints file per drone and sortie."""
-
-    def render(plan: Plan, solver: dict[str, Any]) -> bytes:
-        from ..export import ExportOptions, plan_missions, sortie_stem
-        from ..export.qgc import plan_dict
-        from ..export.wpl import waypoint_loader, wpl_text
-        from ..validate import validate
-
-        validate(plan)
-        options = ExportOptions()
-        buf = io.BytesIO()
-        with zipfile.ZipFile(buf, "w", compression=zipfile.ZIP_DEFLATED) as z:
-            for sm in plan_missions(plan, options):
-                if kind == "qgc":
-                    z.writestr(f"{sortie_stem(sm)}.plan",
-                               json.dumps(plan_dict(sm, options), indent=2) + "\n")
-                else:
-                    z.writestr(f"{sortie_stem(sm)}.waypoints", wpl_text(waypoint_loader(sm)))
-        return buf.getvalue()
-
-    return render
-
-
-def _geojson(plan: Plan, solver: dict[str, Any]) -> bytes:
-    from ..export import ExportOptions, plan_geojson, plan_missions
-
-    doc = plan_geojson(plan, plan_missions(plan, ExportOptions()))
-    return (json.dumps(doc, indent=1) + "\n").encode()
-
-
-def _kml(plan: Plan, solver: dict[str, Any]) -> bytes:
-    from ..export import ExportOptions, plan_kml, plan_missions
-
-    return plan_kml(plan, plan_missions(plan, ExportOptions())).encode()
-
-
-register("qgc", "QGroundControl missions (.plan per sortie, zip)", "_qgc.zip", "application/zip",
-         _per_sortie("qgc"), needs_geo=True)
-register("wpl", "MAVLink waypoints (QGC WPL 110 per sortie, zip)", "_waypoints.zip",
-         "application/zip", _per_sortie("wpl"), needs_geo=True)
-register("geojson", "GeoJSON (routes and targets)", ".geojson", "application/geo+json", _geojson,
-         needs_geo=True)
-register("kml", "KML (routes and targets)", ".kml", "application/vnd.google-earth.kml+xml", _kml,
-         needs_geo=True)
+def download(fmt: Format, plan: Plan, solver: dict[str, Any]) -> bytes:
+    """The download of ``plan`` as ``fmt``."""
+    return fmt.download(_output(plan, solver))
 
 
 def zip_all(plan: Plan, solver: dict[str, Any], stem: str) -> bytes:
-    """Every registered format in one zip; a format that cannot be made for this plan is listed
-    in SKIPPED.txt with the reason."""
-    buf = io.BytesIO()
-    skipped = []
-    with zipfile.ZipFile(buf, "w", compression=zipfile.ZIP_DEFLATED) as z:
-        for fmt in EXPORTS.values():
-            try:
-                data = fmt.render(plan, solver)
-            except SprayplanError as e:
-                skipped.append(f"{stem}{fmt.suffix}: {e}")
-                continue
-            z.writestr(stem + fmt.suffix, data)
-        if skipped:
-            z.writestr("SKIPPED.txt", "\n".join(skipped) + "\n")
-    return buf.getvalue()
+    """Every plan format in one zip; SKIPPED.txt says which could not be made, and why."""
+    return formats.zip_all(_output(plan, solver), stem)
