@@ -34,11 +34,11 @@ from .solvers import (
     METHODS,
     FirstOf,
     MaxIterations,
-    MaxRuntime,
-    NoImprovement,
     ProgressEvent,
     Result,
     Stop,
+    default_stop,
+    method_params,
     solve,
 )
 from .warmup import FIRST_RUN_MESSAGE, warm_up
@@ -214,6 +214,9 @@ def add_solver_options(p: argparse.ArgumentParser, time_limit: float | None = No
                    help="stop after N search iterations: the same seed then gives the same "
                    "plan on any machine (a time limit cuts the search wherever the clock is)")
     g.add_argument("--seed", type=int, default=0, help="random seed (default 0)")
+    g.add_argument("--params", metavar="FILE.toml",
+                   help="the method's knobs (its Params fields) from a TOML file, e.g. "
+                   "population = 30; knobs left out keep their defaults")
     g.add_argument("--out", default="sprayplan-out", help="output folder (default sprayplan-out)")
     g.add_argument("--dry-run", action="store_true",
                    help="read and check the input and the output folder, plan nothing")
@@ -297,18 +300,17 @@ def _say(args: argparse.Namespace, text: str) -> None:
         print(f"sprayplan: {text}", file=sys.stderr, flush=True)
 
 
-def _stop(args: argparse.Namespace, mission: Mission, interrupt: Interrupt) -> Stop:
+def _stop(args: argparse.Namespace, mission: Mission, interrupt: Interrupt,
+          params: Any = None) -> Stop:
     """Ctrl-C, plus --iterations, plus (without --time-limit) the method's own budget."""
     criteria: list[Stop] = [interrupt]
     if args.iterations is not None:
         criteria.append(MaxIterations(args.iterations))
-    elif args.time_limit is None and args.method == "memetic":
-        # memetic's own default budget applies only when no stop is given: build it here
-        from .solvers.memetic import Params as MemeticParams
-
-        p = MemeticParams()
-        criteria += [MaxRuntime(p.default_time),
-                     NoImprovement(p.default_patience or max(500, 20 * mission.n))]
+    elif args.time_limit is None:
+        # the method's own budget applies only when no stop is given: build it here
+        own = default_stop(args.method, mission, params)
+        if own is not None:
+            criteria.append(own)
     return FirstOf(*criteria)
 
 
@@ -317,6 +319,7 @@ def plan_and_write(mission: Mission, args: argparse.Namespace) -> Result | None:
     best plan), validate, write plan.json, plan.csv and routes.png (and the requested
     exports) as one set, print the summary. With --dry-run, only the checks."""
     exports, options = _export_request(args, mission)
+    params = method_params(args.method).from_file(args.params) if args.params else None
     out = Path(args.out)
     check_out_dir(out, OUTPUT_NAMES)
     if args.time_limit is None and args.iterations is None:
@@ -348,13 +351,16 @@ def plan_and_write(mission: Mission, args: argparse.Namespace) -> Result | None:
              f"{args.seed}); Ctrl-C stops and keeps the best plan")
         try:
             result = solve(mission, args.method, time_limit=args.time_limit, seed=args.seed,
-                           progress=bar, stop=_stop(args, mission, interrupt))
+                           params=params, progress=bar,
+                           stop=_stop(args, mission, interrupt, params))
         finally:
             bar.close()
         solver = {"method": result.method, "seed": result.seed, "runtime": result.runtime,
                   "time_limit": args.time_limit, "iterations": result.iterations}
         if args.iterations is not None:
             solver["max_iterations"] = args.iterations
+        if params is not None:
+            solver["params"] = params.to_dict()
         if interrupt.flag:
             solver["interrupted"] = True
         output = formats.Output(result.plan, solver, options,

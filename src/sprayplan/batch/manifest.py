@@ -27,7 +27,7 @@ from ..errors import InputError
 # options the batch sets itself, so a manifest may not
 RESERVED = frozenset({"out", "quiet", "no_progress", "json", "dry_run", "help"})
 # options whose value is a file path (resolved against the manifest's folder)
-PATH_OPTIONS = frozenset({"mission", "fleet", "vehicle_params", "dem", "scenario"})
+PATH_OPTIONS = frozenset({"mission", "fleet", "vehicle_params", "dem", "scenario", "params"})
 _ID = re.compile(r"^[A-Za-z0-9][A-Za-z0-9._-]{0,99}$")
 
 

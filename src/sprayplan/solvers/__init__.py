@@ -32,6 +32,7 @@ from .base import (
     Result,
     Stop,
 )
+from .params import FromFile
 
 # method name -> module implementing ``Params`` and ``run``
 METHODS: dict[str, str] = {
@@ -45,10 +46,31 @@ log = logging.getLogger("sprayplan")
 DEFAULT_METHOD = "memetic"
 
 
-def method_params(method: str) -> type:
-    """The frozen params dataclass of a method."""
-    params: type = _module(method).Params
+def method_params(method: str) -> type[FromFile]:
+    """The frozen params dataclass of a method (``method_params("memetic").from_file(path)``
+    reads its knobs from a TOML file)."""
+    params: type[FromFile] = _module(method).Params
     return params
+
+
+def default_stop(method: str, mission: Mission, params: Any = None) -> Stop | None:
+    """The method's own budget when no stop and no time limit is given (None: it has none,
+    and stops when its search ends).
+
+    Parameters
+    ----------
+    method : str
+        A key of ``METHODS``.
+    mission : Mission
+        The mission to plan (budgets may grow with its size).
+    params : the method's Params, optional
+        Its knobs (the defaults when None).
+    """
+    mod = _module(method)
+    if not hasattr(mod, "default_stop"):
+        return None
+    stop: Stop = mod.default_stop(mission, params if params is not None else mod.Params())
+    return stop
 
 
 def _module(method: str) -> Any:
@@ -163,8 +185,8 @@ def _plan(mod: Any, mission: Mission, params: Any, stop: Stop | None, seed: int,
                               initial=init)
         return out
 
-    if stop is None and hasattr(mod, "default_stop"):
-        stop = mod.default_stop(mission, params)
+    if stop is None:
+        stop = default_stop(mod.NAME, mission, params)
     return search.plan(mod.SORTIES, mission, method=mod.NAME, single=single, stop=stop,
                        seed=seed, progress=progress, initial=initial)
 
@@ -189,6 +211,7 @@ __all__ = [
     "ProgressEvent",
     "Result",
     "Stop",
+    "default_stop",
     "method_params",
     "solve",
 ]

@@ -24,13 +24,14 @@ from ..plan import Plan
 from ..routing import endurance_limit
 from ..stop import seconds_left
 from .base import NoSingleSortie, Progress, ProgressEvent, Result, Stop
+from .params import FromFile
 
 NAME = "conventional"
 SORTIES = "per-drone"
 
 
 @dataclass(frozen=True)
-class Params:
+class Params(FromFile):
     """Knobs of the Király & Abonyi GA.
 
     population: individuals, a multiple of 8 (MATLAB mTSP GA default 80).

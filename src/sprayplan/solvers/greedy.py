@@ -18,13 +18,14 @@ from ..mission import Mission
 from ..plan import Plan
 from ..routing import endurance_limit
 from .base import NoSingleSortie, Progress, Result, Stop
+from .params import FromFile
 
 NAME = "greedy"
 SORTIES = "order"
 
 
 @dataclass(frozen=True)
-class Params:
+class Params(FromFile):
     """No knobs: the order is fixed by the geometry."""
 
 

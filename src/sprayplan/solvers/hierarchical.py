@@ -35,6 +35,7 @@ from ..plan import Plan
 from ..routing import endurance_limit
 from ..stop import seconds_left
 from .base import NoSingleSortie, Progress, ProgressEvent, Result, Stop
+from .params import FromFile
 
 NAME = "hierarchical"
 SORTIES = "per-drone"
@@ -45,7 +46,7 @@ TWO_PI = 2.0 * math.pi
 
 
 @dataclass(frozen=True)
-class Params:
+class Params(FromFile):
     """Knobs of the hierarchical approach.
 
     outer: "slsqp" (the paper's NLP), "cobyla", "nelder-mead" or "exact" (cut-point search).

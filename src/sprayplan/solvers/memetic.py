@@ -44,6 +44,7 @@ from .base import (
     Result,
     Stop,
 )
+from .params import FromFile
 
 NAME = "memetic"
 SORTIES = "search"
@@ -51,7 +52,7 @@ LS_CHUNK = 300  # local-search moves between two looks at the clock
 
 
 @dataclass(frozen=True)
-class Params:
+class Params(FromFile):
     """Knobs of the memetic search (defaults suit 50 to a few thousand targets).
 
     population: members kept after survivor selection (mu).
