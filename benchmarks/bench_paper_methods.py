@@ -14,8 +14,8 @@ import time
 import numpy as np
 
 import sprayplan as sp
-from sprayplan._kernels import ga
-from sprayplan._kernels import reference_ga as ref
+from sprayplan._kernels import paper_ga
+from sprayplan._kernels import reference_paper_ga as ref
 from sprayplan.solvers import conventional, hierarchical
 
 
@@ -31,17 +31,17 @@ def kernels_vs_twins() -> None:
     rng = np.random.default_rng(0)
     pop, lens = conventional.initial_population(rng, mission.n, 3, 80, 1)
     nodes = np.arange(1, 55, dtype=np.int64)
-    ga.mtsp_ga(cost, pop.copy(), lens.copy(), np.inf, 10.0, 1, 1, 0)  # compile / load cache
-    ga.tsp_ga(cost, nodes, 80, 1, 0, 0)
+    paper_ga.mtsp_ga(cost, pop.copy(), lens.copy(), np.inf, 10.0, 1, 1, 0)  # compile / load cache
+    paper_ga.tsp_ga(cost, nodes, 80, 1, 0, 0)
     print("kernel vs twin (same seed, same result)")
     print(f"{'kernel':<34} {'gens':>6} {'numba s':>9} {'python s':>9} {'speed-up':>9}")
     gens = 20
-    tn, a = _timed(ga.mtsp_ga, cost, pop.copy(), lens.copy(), np.inf, 10.0, 1, gens, 7)
+    tn, a = _timed(paper_ga.mtsp_ga, cost, pop.copy(), lens.copy(), np.inf, 10.0, 1, gens, 7)
     tp, b = _timed(ref.mtsp_ga, cost, pop.copy(), lens.copy(), np.inf, 10.0, 1, gens, 7)
     assert np.array_equal(a[0], b[0])
     print(f"{'mtsp_ga n=163 m=3 P=80':<34} {gens:>6} {tn:>9.4f} {tp:>9.3f} {tp / tn:>8.0f}x")
     gens = 100
-    tn, a = _timed(ga.tsp_ga, cost, nodes, 80, gens, 0, 7)
+    tn, a = _timed(paper_ga.tsp_ga, cost, nodes, 80, gens, 0, 7)
     tp, b = _timed(ref.tsp_ga, cost, nodes, 80, gens, 0, 7)
     assert a[0] == b[0]
     print(f"{'tsp_ga k=54 P=80':<34} {gens:>6} {tn:>9.4f} {tp:>9.3f} {tp / tn:>8.0f}x")

@@ -8,13 +8,12 @@ from hypothesis import example, given, settings
 from hypothesis import strategies as st
 
 from sprayplan._kernels import reference_memetic as ref
-from sprayplan._kernels.construct import nearest_neighbour
-from sprayplan._kernels.genetic import broken_pairs, order_crossover, route_links
 from sprayplan._kernels.local_search import local_search, local_search_active
 from sprayplan._kernels.mtree import mtree_value
 from sprayplan._kernels.routes import load_routes
 from sprayplan._kernels.split import split_minmax
 from sprayplan._kernels.split_fast import is_monotone, split_auto, split_bisect
+from sprayplan._kernels.tours import broken_pairs, nearest_neighbour, order_crossover, route_links
 from sprayplan.routing import neighbour_lists
 
 from .conftest import brute_force_split, random_mission
@@ -86,20 +85,26 @@ def test_local_search_matches_its_twin(n, m, seed, limited):
     order = rng.permutation(n).astype(np.int64) + 1
     arrays = load_routes(cost, giant, bounds, m)
     local_search(cost, neigh, *arrays, order, limit, 10**6)
+    got = _sound_routes(cost, arrays, m, n, limit)
+    assert got == ref.local_search(cost, neigh, start, list(order), limit)
+    # never worse than the start in (makespan, total)
+    before = [ref.route_cost(cost, [0, *t, 0]) for t in start]
+    rcost = arrays[3]
+    assert (rcost.max(), rcost.sum()) <= (max(before) + 1e-9, sum(before) + 1e-9)
+
+
+def _sound_routes(cost, arrays, m, n, limit):  # type: ignore[no-untyped-def]
+    """The routes of the kernel's arrays, after checking their bookkeeping: every target
+    served once, route costs and positions consistent, every route within the limit."""
     routes, lens, _pre, rcost, route_of, pos = arrays
-    got = [list(routes[r, 1 : lens[r] + 1]) for r in range(m)]
-    want = ref.local_search(cost, neigh, start, list(order), limit)
-    assert got == want
-    # the bookkeeping is consistent and every target is served once, within the limit
+    got = [[int(x) for x in routes[r, 1 : lens[r] + 1]] for r in range(m)]
     assert sorted(t for r in got for t in r) == list(range(1, n + 1))
     for r in range(m):
         assert rcost[r] == pytest.approx(ref.route_cost(cost, [0, *got[r], 0]), rel=1e-12)
         assert rcost[r] <= limit
         for q, node in enumerate(got[r]):
             assert route_of[node] == r and pos[node] == q + 1
-    # never worse than the start in (makespan, total)
-    before = [ref.route_cost(cost, [0, *t, 0]) for t in start]
-    assert (rcost.max(), rcost.sum()) <= (max(before) + 1e-9, sum(before) + 1e-9)
+    return got
 
 
 @settings(max_examples=60, deadline=None)
@@ -126,15 +131,8 @@ def test_local_search_from_active_targets_matches_its_twin(n, m, seed, limited):
     want = ref.local_search(cost, neigh, start, list(order), limit,
                             active=np.flatnonzero(active).tolist())
     local_search_active(cost, neigh, *arrays, order, limit, 10**6, active)
-    routes, lens, _pre, rcost, route_of, pos = arrays
-    got = [[int(x) for x in routes[r, 1 : lens[r] + 1]] for r in range(m)]
-    assert got == want
-    assert sorted(t for r in got for t in r) == list(range(1, n + 1))
-    for r in range(m):
-        assert rcost[r] == pytest.approx(ref.route_cost(cost, [0, *got[r], 0]), rel=1e-12)
-        assert rcost[r] <= limit
-        for q, node in enumerate(got[r]):
-            assert route_of[node] == r and pos[node] == q + 1
+    assert _sound_routes(cost, arrays, m, n, limit) == want
+    rcost = arrays[3]
     before = copy[3]
     assert (rcost.max(), rcost.sum()) <= (before.max() + 1e-9, before.sum() + 1e-9)
 

@@ -16,8 +16,8 @@ from collections.abc import Callable
 
 import numpy as np
 
-from ._kernels.construct import nearest_neighbour
 from ._kernels.mtree import mtree_value
+from ._kernels.tours import nearest_neighbour
 from .mission import Mission
 
 # mission -> (bounds by name, whether every ascent ran to its end)

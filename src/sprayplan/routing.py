@@ -1,6 +1,6 @@
 """Small helpers on cost matrices and routes that the methods, the sorties phase and the
-re-planner share: granular neighbour lists, the mean direction of a group of targets, and
-the tightest sortie limit of a fleet."""
+re-planner share: granular neighbour lists, the targets' bearings from the base and the mean
+direction of a group of them, and the tightest sortie limit of a fleet."""
 
 from __future__ import annotations
 
@@ -28,6 +28,13 @@ def neighbour_lists(cost: np.ndarray, k: int) -> np.ndarray:
         idx = np.argsort(vals, axis=1, kind="stable")
         out[a:b] = np.take_along_axis(part, idx, axis=1) + 1
     return out
+
+
+def bearings(mission: Mission) -> np.ndarray:
+    """The direction (radians in (-pi, pi], counter-clockwise from east) of every target
+    seen from the base, in the horizontal plane."""
+    xy = mission.targets[:, :2] - mission.base[None, :2]
+    return np.arctan2(xy[:, 1], xy[:, 0])
 
 
 def mean_angle(angles: np.ndarray) -> float:

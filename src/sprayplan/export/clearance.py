@@ -30,6 +30,7 @@ import numpy as np
 
 from ..errors import InfeasibleError, InputError
 from ..geo import GeoRef
+from ..mission import Mission
 from ..plan import Plan
 from . import items as mi
 from .terrain import Dem, OffTheMap, SurveyGround
@@ -239,6 +240,22 @@ def _ground_violations(legs: list[Leg], ground: Dem | SurveyGround, frame: _Fram
     return out
 
 
+def crown_violations(mission: Mission, legs: list[Leg], frame: _Frame,
+                     options: mi.ExportOptions) -> list[tuple[Leg, float, str]]:
+    """Every leg closer than ``crown_margin`` to a tree: a solid cylinder of its crown radius
+    from the ground (the survey's, else far below) to its crown top; (leg, distance, what)."""
+    geo, h = mission.geo, mission.heights
+    assert geo is not None and h is not None
+    crowns = geo.to_geodetic(mission.targets)
+    stems = frame(crowns[:, 0], crowns[:, 1], crowns[:, 2])
+    if h.ground is not None:
+        bottom = geo.to_geodetic(np.column_stack([mission.targets[:, :2], h.ground]))[:, 2]
+    else:
+        bottom = np.full(mission.n, -np.inf)
+    return _crown_violations(legs, stems[:, :2], mi.crown_radii(mission, options), bottom,
+                             stems[:, 2], options.crown_margin, mission.ids)
+
+
 def sortie_violations(plan: Plan, sm: mi.SortieMission, options: mi.ExportOptions,
                       ground: Dem | SurveyGround | None = None) -> list[Violation]:
     """Every leg of one exported sortie closer than ``crown_margin`` to a crown or the ground."""
@@ -251,14 +268,7 @@ def sortie_violations(plan: Plan, sm: mi.SortieMission, options: mi.ExportOption
         px = ground.pixel * (111_000.0 if ground.crs.is_geographic else 1.0)
         step = max(min(step, px / 2.0), 0.05)
     legs = flown_legs(sm, options, frame, ground, step)
-    crowns = geo.to_geodetic(m.targets)
-    stems = frame(crowns[:, 0], crowns[:, 1], crowns[:, 2])
-    if h.ground is not None:
-        bottom = geo.to_geodetic(np.column_stack([m.targets[:, :2], h.ground]))[:, 2]
-    else:
-        bottom = np.full(m.n, -np.inf)
-    found = _crown_violations(legs, stems[:, :2], mi.crown_radii(m, options), bottom, stems[:, 2],
-                              options.crown_margin, m.ids)
+    found = crown_violations(m, legs, frame, options)
     if ground is not None:
         found += _ground_violations(legs, ground, frame, options.crown_margin, step)
     worst: dict[tuple[int, str], tuple[Leg, float, str]] = {}

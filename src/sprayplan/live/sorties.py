@@ -36,13 +36,6 @@ class Upload:
     off: tuple[int, ...]
     open_start: bool
 
-    def target_of(self, seq: int) -> int | None:
-        """The target whose spray pattern holds item ``seq`` (arrive..off), or None."""
-        for t, a, o in zip(self.targets, self.arrive, self.off, strict=True):
-            if a <= seq <= o:
-                return t
-        return None
-
 
 def _one_sortie_plan(mission: Mission, drone: int, targets: list[int]) -> Plan:
     sorties: list[list[list[int]]] = [[] for _ in range(mission.m)]
@@ -146,14 +139,7 @@ def violations(plan: Plan, sm: mi.SortieMission, options: mi.ExportOptions,
     ground = _ground(plan, options)
     legs = [lg for lg in cl.flown_legs(sm, options, frame, ground)  # type: ignore[arg-type]
             if lg.number > 1 or not open_start]
-    crowns = geo.to_geodetic(m.targets)
-    stems = frame(crowns[:, 0], crowns[:, 1], crowns[:, 2])
-    if h.ground is not None:
-        bottom = geo.to_geodetic(np.column_stack([m.targets[:, :2], h.ground]))[:, 2]
-    else:
-        bottom = np.full(m.n, -np.inf)
-    found = cl._crown_violations(legs, stems[:, :2], mi.crown_radii(m, options), bottom,
-                                 stems[:, 2], options.crown_margin, m.ids)
+    found = cl.crown_violations(m, legs, frame, options)
     if ground is not None:
         found += _ground_violations(legs, ground, frame, options.crown_margin)
     return [f"leg {lg.number} (items {lg.items[0]}-{lg.items[1]}) {d:.2f} m from {what}"

@@ -3,6 +3,7 @@
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass, field
 from typing import Protocol
 
@@ -41,6 +42,31 @@ class Progress(Protocol):
     """Receives progress reports; must be cheap."""
 
     def __call__(self, event: ProgressEvent) -> None: ...
+
+
+PROGRESS_INTERVAL = 0.25  # seconds between two progress reports, at least
+
+
+class Throttle:
+    """Says when a progress report is due: at most once per ``interval`` seconds (the first
+    call at once), or whenever ``force`` is set (a last report).
+
+    Parameters
+    ----------
+    interval : float
+        Seconds between two reports, at least.
+    """
+
+    def __init__(self, interval: float = PROGRESS_INTERVAL) -> None:
+        self.interval = interval
+        self.last = -math.inf
+
+    def __call__(self, now: float, force: bool = False) -> bool:
+        """Whether to report at time ``now`` (seconds on any one clock)."""
+        if force or now - self.last >= self.interval:
+            self.last = now
+            return True
+        return False
 
 
 @dataclass

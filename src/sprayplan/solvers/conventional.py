@@ -6,7 +6,7 @@ algorithm of Király & Abonyi, "A novel approach to solve multiple traveling sal
 problem by genetic algorithm" (2010): a multi-chromosome representation (one gene sequence
 per salesman), the population shuffled into groups of 8 whose best survives and makes 7
 offspring by in-route inversion, cross-route segment exchange, slide and in-individual
-crossover (the operators are in ``_kernels/ga.py``). The battery limit is a penalty
+crossover (the operators are in ``_kernels/paper_ga.py``). The battery limit is a penalty
 proportional to the excess; route merging is off, so every drone keeps at least
 ``min_tour`` targets.
 """
@@ -18,12 +18,12 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .._kernels.ga import mtsp_ga, route_costs
+from .._kernels.paper_ga import mtsp_ga, route_costs
 from ..mission import Mission
 from ..plan import Plan
 from ..routing import endurance_limit
 from ..stop import seconds_left
-from .base import NoSingleSortie, Progress, ProgressEvent, Result, Stop
+from .base import NoSingleSortie, Progress, ProgressEvent, Result, Stop, Throttle
 from .params import FromFile
 
 NAME = "conventional"
@@ -90,15 +90,8 @@ def _seed_with(plan: Plan, pop: np.ndarray, lens: np.ndarray, min_tour: int) -> 
     return True
 
 
-def run(
-    mission: Mission,
-    *,
-    params: Params,
-    stop: Stop | None,
-    seed: int,
-    progress: Progress | None,
-    initial: Plan | None,
-) -> Result:
+def run(mission: Mission, *, params: Params, stop: Stop | None, seed: int,
+        progress: Progress | None, initial: Plan | None) -> Result:
     if params.generations is None and stop is None:
         raise ValueError("give a generation count or a time limit")
     t0 = time.perf_counter()
@@ -114,7 +107,7 @@ def run(
     history: list[tuple[float, float]] = []
     done = 0
     best = np.inf
-    last_report = -1.0
+    due = Throttle()
     halted = False
     fit = np.full(params.population, np.inf)
     per_generation: float | None = None
@@ -142,8 +135,7 @@ def run(
         if hist[-1] < best:
             best = float(hist[-1])
             history.append((elapsed, best))
-        if progress is not None and (elapsed - last_report >= 0.2 or halted):
-            last_report = elapsed
+        if progress is not None and due(elapsed, force=halted):
             frac = stop.fraction() if stop is not None else None
             if params.generations:
                 frac = max(frac or 0.0, done / params.generations)

@@ -12,8 +12,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .._kernels.construct import nearest_neighbour
 from .._kernels.split_fast import split_auto
+from .._kernels.tours import nearest_neighbour
 from ..mission import Mission
 from ..plan import Plan
 from ..routing import endurance_limit
@@ -48,15 +48,8 @@ def _tank_ok(mission: Mission, tours: list[list[int]]) -> bool:
                for d, t in zip(mission.drones, tours))
 
 
-def run(
-    mission: Mission,
-    *,
-    params: Params,
-    stop: Stop | None,
-    seed: int,
-    progress: Progress | None,
-    initial: Plan | None,
-) -> Result:
+def run(mission: Mission, *, params: Params, stop: Stop | None, seed: int,
+        progress: Progress | None, initial: Plan | None) -> Result:
     order = nearest_neighbour_order(mission.cost_matrix(0))
     failure = (f"the greedy order cannot be split into sorties for the {mission.m} drones "
                "within their endurance and tanks; try another method")

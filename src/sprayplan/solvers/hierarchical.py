@@ -4,7 +4,7 @@ Outer loop: the targets are split into m circular sectors centred at the base, w
 theta = [theta_1..theta_m], sum theta_p = the targets' angular span seen from the base and
 theta_p >= 0 (eqs. 8-10). Inner loop: the tour T_tsp(theta_p) of each sector, over the base
 and the sector's targets with the spray time included, by the permutation GA of the MATLAB
-TSP GA family (``_kernels/ga.tsp_ga``); each must be <= T_lim (eqs. 11-15). The outer
+TSP GA family (``_kernels/paper_ga.tsp_ga``); each must be <= T_lim (eqs. 11-15). The outer
 objective is f(theta) = max_p T_tsp(theta_p), or the paper's amended max - min.
 
 f is piecewise constant in theta: it changes only when a sector boundary crosses a target.
@@ -28,13 +28,13 @@ from dataclasses import dataclass
 import numpy as np
 from scipy.optimize import minimize
 
-from .._kernels.ga import tsp_ga
+from .._kernels.paper_ga import tsp_ga
 from ..bounds import lower_bound
 from ..mission import Mission
 from ..plan import Plan
-from ..routing import endurance_limit
+from ..routing import bearings, endurance_limit
 from ..stop import seconds_left
-from .base import NoSingleSortie, Progress, ProgressEvent, Result, Stop
+from .base import NoSingleSortie, Progress, ProgressEvent, Result, Stop, Throttle
 from .params import FromFile
 
 NAME = "hierarchical"
@@ -119,8 +119,7 @@ class Fan:
 
 
 def fan(mission: Mission) -> Fan:
-    d = mission.targets[:, :2] - mission.base[None, :2]
-    phi = np.mod(np.arctan2(d[:, 1], d[:, 0]), TWO_PI)
+    phi = np.mod(bearings(mission), TWO_PI)
     n = len(phi)
     srt = np.sort(phi)
     if n == 1:
@@ -252,7 +251,7 @@ class Outer:
         self.best: list[tuple[int, int]] | None = None
         self.best_times: list[float] = []
         self.history: list[tuple[float, float]] = []
-        self.last_report = -1.0
+        self.due = Throttle()
         self.inner.on_solve = self.tick
         self.inner.seconds_left = lambda: seconds_left(stop)
 
@@ -289,8 +288,7 @@ class Outer:
         """Once per outer evaluation and per new inner TSP: progress, then the stop check."""
         best = max(self.best_times) if self.best_times else math.inf
         elapsed = time.perf_counter() - self.t0
-        if self.progress is not None and elapsed - self.last_report >= 0.2:
-            self.last_report = elapsed
+        if self.progress is not None and self.due(elapsed):
             frac = self.stop.fraction() if self.stop is not None else None
             self.progress(ProgressEvent(NAME, self.evaluations, elapsed, best, frac))
         if self.stop is not None and self.stop(best):
@@ -452,15 +450,8 @@ class Outer:
                 hi = min(cap, max(self.times(found)))
 
 
-def run(
-    mission: Mission,
-    *,
-    params: Params,
-    stop: Stop | None,
-    seed: int,
-    progress: Progress | None,
-    initial: Plan | None,
-) -> Result:
+def run(mission: Mission, *, params: Params, stop: Stop | None, seed: int,
+        progress: Progress | None, initial: Plan | None) -> Result:
     outer = Outer(mission, params, seed, stop, progress)
     m = mission.m
     message = ""

@@ -26,14 +26,13 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .._kernels.construct import nearest_neighbour
-from .._kernels.genetic import broken_pairs, order_crossover, route_links
 from .._kernels.local_search import local_search, local_search_active
 from .._kernels.routes import load_routes, refresh_route
 from .._kernels.split_fast import split_auto
+from .._kernels.tours import broken_pairs, nearest_neighbour, order_crossover, route_links
 from ..mission import Mission
 from ..plan import Plan
-from ..routing import endurance_limit, mean_angle, neighbour_lists
+from ..routing import bearings, endurance_limit, mean_angle, neighbour_lists
 from .base import (
     FirstOf,
     MaxRuntime,
@@ -43,6 +42,7 @@ from .base import (
     ProgressEvent,
     Result,
     Stop,
+    Throttle,
 )
 from .params import FromFile
 
@@ -181,8 +181,7 @@ class _Search:
         # the tightest endurance binds every route (any route may fly with any drone)
         self.limit = endurance_limit(mission)
         self.neigh = neighbour_lists(self.cost, params.neighbours)
-        xy = mission.targets[:, :2] - mission.base[None, :2]
-        self.angle = np.concatenate([[0.0], np.arctan2(xy[:, 1], xy[:, 0])])
+        self.angle = np.concatenate([[0.0], bearings(mission)])
         self.targets = np.arange(1, self.n + 1, dtype=np.int64)
 
     def halt(self) -> bool:
@@ -391,15 +390,8 @@ def default_stop(mission: Mission, params: Params) -> Stop:
     return FirstOf(MaxRuntime(params.default_time), NoImprovement(patience))
 
 
-def run(
-    mission: Mission,
-    *,
-    params: Params,
-    stop: Stop | None,
-    seed: int,
-    progress: Progress | None,
-    initial: Plan | None,
-) -> Result:
+def run(mission: Mission, *, params: Params, stop: Stop | None, seed: int,
+        progress: Progress | None, initial: Plan | None) -> Result:
     if stop is None:
         stop = default_stop(mission, params)
     t0 = time.perf_counter()
@@ -415,7 +407,7 @@ def run(
     restarts = 0
     iteration = 0
     init_left = init_size
-    last_report = -1.0
+    due = Throttle()
     first_time = None
 
     def offer(ind: Individual | None) -> None:
@@ -455,8 +447,7 @@ def run(
             since_best = 0
             restarts += 1
         now = time.perf_counter() - t0
-        if progress is not None and best is not None and now - last_report >= 0.25:
-            last_report = now
+        if progress is not None and best is not None and due(now):
             progress(ProgressEvent(NAME, iteration, now, best.makespan, stop.fraction()))
     if best is None:
         raise NoSingleSortie(

@@ -34,8 +34,8 @@ import numpy as np
 from ..errors import InfeasibleError
 from ..mission import Mission
 from ..plan import Plan
-from ..routing import mean_angle, neighbour_lists
-from ..solvers.base import NoSingleSortie, Progress, ProgressEvent, Result, Stop
+from ..routing import bearings, mean_angle, neighbour_lists
+from ..solvers.base import NoSingleSortie, Progress, ProgressEvent, Result, Stop, Throttle
 from .moves import improve_sorties, rebalance
 from .split import FleetArrays, Sorties, fleet_arrays, split_each, split_tour, working_times
 
@@ -84,14 +84,9 @@ class _Phase:
         return None if f is None else min(1.0, f / self.until)
 
 
-def _angles(mission: Mission) -> np.ndarray:
-    xy = mission.targets[:, :2] - mission.base[None, :2]
-    return np.arctan2(xy[:, 1], xy[:, 0])
-
-
 def giant_from(mission: Mission, groups: list[list[int]]) -> np.ndarray:
     """Target groups (tours or sorties) joined in angular order of their mean direction."""
-    ang = _angles(mission)
+    ang = bearings(mission)
     keyed = [(mean_angle(ang[g]), g) for g in groups if g]
     keyed.sort(key=lambda x: x[0])
     return np.asarray([t for _, g in keyed for t in g], dtype=np.int64)
@@ -165,7 +160,7 @@ def search(
         np.zeros((mission.n, 1), dtype=np.int64)
     history = [(time.perf_counter() - t0, best_value)]
     iteration = 0
-    last = -1.0
+    due = Throttle()
     while not stop(best_value):
         iteration += 1
         giant = _perturb(giant_from(mission, [s for ss in best for s in ss]) if iteration % 2
@@ -176,8 +171,7 @@ def search(
                 history.append((time.perf_counter() - t0, value))
             best_value, best, best_giant = value, sorties, giant
         now = time.perf_counter() - t0
-        if progress is not None and now - last >= 0.25:
-            last = now
+        if progress is not None and due(now):
             progress(ProgressEvent(method, iteration, now, best_value, stop.fraction()))
     plan = Plan.from_sorties(mission, best)
     return Result(plan=plan, method=method, seed=seed, runtime=0.0, iterations=iteration,

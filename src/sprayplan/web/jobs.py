@@ -20,6 +20,7 @@ from multiprocessing.connection import Connection, wait
 from typing import Any
 
 from ..io import plan_from_dict, plan_to_dict
+from ..solvers.base import Throttle
 from ..validate import validate
 from . import worker
 from .store import CANCELLED, DONE, FAILED, QUEUED, RUNNING, Store
@@ -67,7 +68,7 @@ class Runner:
         self._live: dict[int, LiveJob] = {}
         self._workers: list[_Worker] = []
         self._cancel: set[int] = set()
-        self._saved: dict[int, float] = {}
+        self._saved: dict[int, Throttle] = {}  # per job: when its progress is saved
         self._unsaved: dict[int, tuple[str, str | None]] = {}  # ended, not yet in the db
         self._wake_r, self._wake_w = _ctx.Pipe(duplex=False)
         self._stopping = False
@@ -269,9 +270,8 @@ class Runner:
         if kind == "progress":
             job.progress = msg[2]
             job.touch()
-            last = self._saved.get(job_id, 0.0)
-            if time.monotonic() - last >= self.progress_interval:
-                self._saved[job_id] = time.monotonic()
+            due = self._saved.setdefault(job_id, Throttle(self.progress_interval))
+            if due(time.monotonic()):
                 try:
                     self.store.job_progress(job_id, msg[2])
                 except Exception:

@@ -18,8 +18,7 @@ from ..bounds import lower_bound
 from ..errors import InfeasibleError, InputError
 from ..io import mission_from_dict, plan_from_dict, plan_to_dict
 from ..solvers import ProgressEvent, solve
-
-PROGRESS_INTERVAL = 0.25  # seconds between progress messages, at most
+from ..solvers.base import Throttle
 
 
 class _Reporter:
@@ -27,13 +26,11 @@ class _Reporter:
 
     def __init__(self, conn: Connection, job_id: int, bound: float | None) -> None:
         self.conn, self.job_id, self.bound = conn, job_id, bound
-        self.last = 0.0
+        self.due = Throttle()
 
     def __call__(self, event: ProgressEvent) -> None:
-        now = time.monotonic()
-        if now - self.last < PROGRESS_INTERVAL and (event.fraction or 0.0) < 1.0:
+        if not self.due(time.monotonic(), force=(event.fraction or 0.0) >= 1.0):
             return
-        self.last = now
         lb = event.lower_bound if event.lower_bound is not None else self.bound
         gap = event.best / lb - 1.0 if lb else None
         self.conn.send(("progress", self.job_id, {

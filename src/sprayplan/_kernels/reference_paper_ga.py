@@ -1,4 +1,4 @@
-"""Plain-Python twins of ``ga.py`` for tests: same algorithm, same random stream.
+"""Plain-Python twins of ``paper_ga.py`` for tests: same algorithm, same random stream.
 
 ``np.random.RandomState(seed).random_sample()`` yields the same doubles as numba's
 ``np.random.random()`` after ``np.random.seed(seed)``, so the twins reproduce the compiled

@@ -6,7 +6,7 @@
   paper's hierarchical approach, Sec. III-B).
 
 Randomness comes only from ``np.random.random()`` after ``np.random.seed(seed)``, so the
-plain-Python twins in ``reference_ga.py`` (which draw from ``np.random.RandomState(seed)``)
+plain-Python twins in ``reference_paper_ga.py`` (drawing from ``np.random.RandomState(seed)``)
 follow exactly the same stream. Integers are drawn as ``int(random() * k)``.
 
 An mTSP individual is a giant sequence ``seq`` (n target nodes) plus route lengths ``lens``

@@ -4,8 +4,8 @@ from __future__ import annotations
 
 import numpy as np
 
-from sprayplan._kernels import ga
-from sprayplan._kernels import reference_ga as ref
+from sprayplan._kernels import paper_ga
+from sprayplan._kernels import reference_paper_ga as ref
 
 
 def _instance(rng: np.random.Generator, n: int) -> np.ndarray:
@@ -28,7 +28,7 @@ def test_mtsp_ga_matches_its_twin():
         limit = float(rng.choice([np.inf, 20.0]))
         min_tour = int(rng.integers(0, 2))
         p1, l1, p2, l2 = pop.copy(), lens.copy(), pop.copy(), lens.copy()
-        h1, f1 = ga.mtsp_ga(cost, p1, l1, limit, 10.0, min_tour, 25, trial)
+        h1, f1 = paper_ga.mtsp_ga(cost, p1, l1, limit, 10.0, min_tour, 25, trial)
         h2, f2 = ref.mtsp_ga(cost, p2, l2, limit, 10.0, min_tour, 25, trial)
         assert np.array_equal(p1, p2) and np.array_equal(l1, l2), trial
         assert np.array_equal(h1, h2) and np.array_equal(f1, f2)
@@ -45,7 +45,7 @@ def test_tsp_ga_matches_its_twin():
         cost = _instance(rng, n)
         nodes = (rng.permutation(n) + 1).astype(np.int64)
         stall = int(rng.integers(0, 6))
-        a = ga.tsp_ga(cost, nodes, 16, 40, stall, trial)
+        a = paper_ga.tsp_ga(cost, nodes, 16, 40, stall, trial)
         b = ref.tsp_ga(cost, nodes, 16, 40, stall, trial)
         assert a[0] == b[0] and np.array_equal(a[1], b[1]) and a[2] == b[2], trial
         assert sorted(a[1].tolist()) == sorted(nodes.tolist())
@@ -61,8 +61,8 @@ def test_route_costs_and_fitness_match_the_twin():
         cuts = np.sort(rng.integers(0, n + 1, size=m - 1))
         lens = np.diff(np.concatenate([[0], cuts, [n]])).astype(np.int64)
         out = np.empty(m)
-        ga.route_costs(cost, seq, lens, out)
+        paper_ga.route_costs(cost, seq, lens, out)
         routes = np.split(seq, np.cumsum(lens)[:-1])
         assert np.allclose(out, [ref.route_cost(cost, r.tolist()) for r in routes])
-        assert ga.mtsp_fitness(cost, seq, lens, 5.0, 3.0) == ref.mtsp_fitness(
+        assert paper_ga.mtsp_fitness(cost, seq, lens, 5.0, 3.0) == ref.mtsp_fitness(
             cost, seq.tolist(), lens.tolist(), 5.0, 3.0)
