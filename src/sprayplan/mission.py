@@ -18,9 +18,9 @@ from __future__ import annotations
 
 import dataclasses
 import math
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
-from typing import Any
+from typing import Any, TypeVar
 
 import numpy as np
 
@@ -29,6 +29,8 @@ from .errors import InfeasibleError, InputError
 from .fleet import Drone
 from .geo import GeoRef
 from .heights import HeightModel, LegGeometry
+
+T = TypeVar("T")
 
 
 def _readonly(a: np.ndarray) -> np.ndarray:
@@ -73,7 +75,7 @@ class Mission:
     geo: GeoRef | None = None
     heights: HeightModel | None = None
     dose: np.ndarray = None  # type: ignore[assignment]  # (n,) litres per target; None: all 0
-    _cache: dict[Any, np.ndarray] = field(
+    _cache: dict[Any, Any] = field(
         default_factory=dict, init=False, repr=False, compare=False
     )
 
@@ -184,10 +186,16 @@ class Mission:
     @property
     def points(self) -> np.ndarray:
         """Node coordinates, shape (n + 1, 3): the base first, then the targets."""
-        key = "points"
+        return self._cached("points", lambda: _readonly(np.vstack([self.base[None, :],
+                                                                   self.targets])))
+
+    def _cached(self, key: Any, make: Callable[[], T]) -> T:
+        """The value this mission keeps under ``key``, made on first use (missions are
+        immutable, so it never goes stale)."""
         if key not in self._cache:
-            self._cache[key] = _readonly(np.vstack([self.base[None, :], self.targets]))
-        return self._cache[key]
+            self._cache[key] = make()
+        value: T = self._cache[key]
+        return value
 
     @property
     def uniform_fleet(self) -> bool:
@@ -235,10 +243,8 @@ class Mission:
         """The leg geometry of the flight-height model (None for straight legs)."""
         if self.heights is None:
             return None
-        key = "legs"
-        if key not in self._cache:
-            self._cache[key] = LegGeometry(self.heights, self.base, self.targets)  # type: ignore[assignment]
-        return self._cache[key]  # type: ignore[return-value]
+        heights = self.heights
+        return self._cached("legs", lambda: LegGeometry(heights, self.base, self.targets))
 
     @property
     def flight_points(self) -> np.ndarray:
@@ -342,24 +348,21 @@ class Mission:
 
     def time_matrix(self, drone: int = 0) -> np.ndarray:
         """Flight time in seconds between nodes (0 = base), shape (n + 1, n + 1), no spray time."""
-        d = self.drones[drone]
-        key = ("time", d.motion_key)
-        if key not in self._cache:
-            self._cache[key] = _readonly(self.leg_time(drone))
-        return self._cache[key]
+        return self._cached(("time", self.drones[drone].motion_key),
+                            lambda: _readonly(self.leg_time(drone)))
 
     @property
     def hold_time(self) -> np.ndarray:
         """Seconds the drone really hovers at each target, shape (n,): the spray time, or
         under the vehicle model the whole seconds the firmware keeps of it
         (``sprayplan.motion.flown_hold``)."""
-        key = "hold"
-        if key not in self._cache:
+        def make() -> np.ndarray:
             tau = self.spray_time
             if self.motion == "vehicle":
                 tau = np.asarray(vehicle_motion.flown_hold(tau), dtype=np.float64)
-            self._cache[key] = _readonly(tau)
-        return self._cache[key]
+            return _readonly(tau)
+
+        return self._cached("hold", make)
 
     def rounded_holds(self) -> list[int]:
         """Targets whose spray time the vehicle model flies as a different (whole) hold."""
@@ -370,10 +373,8 @@ class Mission:
     @property
     def node_spray_time(self) -> np.ndarray:
         """Hold time per node, shape (n + 1,), with 0 at the base."""
-        key = "node_spray"
-        if key not in self._cache:
-            self._cache[key] = _readonly(np.concatenate([[0.0], self.hold_time]))
-        return self._cache[key]
+        return self._cached("node_spray",
+                            lambda: _readonly(np.concatenate([[0.0], self.hold_time])))
 
     def cost_matrix(self, drone: int = 0) -> np.ndarray:
         """Symmetric arc cost with spray folded in: t_ij + (tau_i + tau_j) / 2, tau_base = 0.
@@ -386,16 +387,17 @@ class Mission:
         quicker direction (the one flown, ``Plan.oriented``) never takes longer.
         """
         d = self.drones[drone]
-        key = ("cost", d.motion_key)
-        if key not in self._cache:
+
+        def make() -> np.ndarray:
             tau = self.node_spray_time
             t = self.time_matrix(drone)
             if d.vertical_model or d.flies_vehicle:
                 t = 0.5 * (t + t.T)
             c = t + 0.5 * (tau[:, None] + tau[None, :])
             np.fill_diagonal(c, 0.0)
-            self._cache[key] = _readonly(c)
-        return self._cache[key]
+            return _readonly(c)
+
+        return self._cached(("cost", d.motion_key), make)
 
     def lower_time_matrix(self, drone: int = 0) -> np.ndarray:
         """A symmetric flight-time matrix whose sum round any closed route never exceeds
