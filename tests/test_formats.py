@@ -31,12 +31,13 @@ def test_keys_names_and_suffixes_are_unique_and_the_web_lists_the_plan_formats()
     plan_formats = formats.of("plan")
     assert [f.key for f in plan_formats] == ["json", "csv", "png", "qgc", "wpl", "geojson", "kml"]
     assert list(exports.EXPORTS) == [f.key for f in plan_formats]
-    for subject in ("plan", "flight"):
+    for subject in ("plan", "flight", "campaign"):
         group = formats.of(subject)  # type: ignore[arg-type]
         assert len({f.name for f in group}) == len(group)
         assert len({f.suffix for f in group}) == len(group)
     assert formats.output_names("plan") == ["plan.json", "plan.csv", "routes.png"]
     assert formats.output_names("flight") == ["timeline.json", "timeline.png", "routes.png"]
+    assert formats.output_names("campaign") == ["campaign.json"]
     assert "timeline" not in exports.EXPORTS
 
 

@@ -726,7 +726,7 @@ def build_parser() -> argparse.ArgumentParser:
 
 
 def cmd_simulate(args: argparse.Namespace) -> int:
-    from .io import atomic, read_plan
+    from .io import read_plan
     from .sim import campaign, check_history, simulate
     from .sim.events import Event, check_events, parse_battery, parse_fail, read_scenario
     from .sim.output import campaign_lines, coverage_line, event_lines
@@ -747,8 +747,8 @@ def cmd_simulate(args: argparse.Namespace) -> int:
     if args.scenario:
         events += read_scenario(args.scenario, m)
     check_events(events)
-    out = check_out_dir(args.out, ["campaign.json"] if args.campaign is not None else
-                        formats.output_names("flight"))
+    out = check_out_dir(args.out, formats.output_names(
+        "campaign" if args.campaign is not None else "flight"))
     if args.campaign is not None:
         if events:
             raise InputError("a campaign draws its own events: drop --fail, --battery-factor, "
@@ -777,7 +777,7 @@ def cmd_simulate(args: argparse.Namespace) -> int:
                     args, "stopping the campaign after this scenario (Ctrl-C again to abort)")):
                 res = campaign(plan, args.campaign, args.seed, budget=budget, rounds=rounds,
                                progress=tick, stop=interrupt)
-        atomic.write_text(out / "campaign.json", json.dumps(res.to_dict(), indent=1) + "\n")
+        formats.write_files(formats.Output(plan, campaign=res), ["campaign"], out)
         if not args.quiet:
             print("\n".join(campaign_lines(res)))
             print(f"wrote {out / 'campaign.json'}")

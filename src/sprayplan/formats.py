@@ -3,11 +3,13 @@
 A :class:`Format` is a key, a label, a file name, the suffix and media type of its download,
 and a function that renders it to bytes: from a whole plan (``plan.json``, ``plan.csv``,
 ``routes.png``, ``plan.geojson``, ``plan.kml``), from one sortie of it (QGroundControl
-``.plan`` and MAVLink ``.waypoints`` files, ``droneK_sortieS`` + suffix), or from a
-simulated or flown run (``timeline.json`` and its figures). ``sprayplan plan`` writes the
-plan formats it always writes plus those ``--export`` names, ``sprayplan simulate`` the
-flight formats, and the web app offers every plan format as a download and all of them as
-one zip: all three iterate :data:`FORMATS`. Adding a format is one :func:`register` call.
+``.plan`` and MAVLink ``.waypoints`` files, ``droneK_sortieS`` + suffix), from a simulated
+or flown run (``timeline.json`` and its figures), or from a fault campaign
+(``campaign.json``). ``sprayplan plan`` writes the plan formats it always writes plus those
+``--export`` names, ``sprayplan simulate`` the flight formats (with ``--campaign``, the
+campaign's), ``sprayplan fly`` the timeline, and the web app offers every plan format as a
+download and all of them as one zip: all of them iterate :data:`FORMATS`. Adding a format is
+one :func:`register` call.
 """
 
 from __future__ import annotations
@@ -33,10 +35,11 @@ if TYPE_CHECKING:
     from matplotlib.figure import Figure
 
     from .export.items import ExportOptions, SortieMission
+    from .sim.campaign import CampaignResult
     from .sim.check import HistoryReport
     from .sim.engine import History
 
-Subject = Literal["plan", "flight"]
+Subject = Literal["plan", "flight", "campaign"]
 
 
 @dataclass
@@ -59,6 +62,8 @@ class Output:
         Make every CSV cell one a spreadsheet will not run as a formula (downloads).
     history, report : optional
         The simulated or flown run and its check, for the flight formats.
+    campaign : CampaignResult, optional
+        A fault campaign's figures, for the campaign format.
     """
 
     plan: Plan
@@ -69,6 +74,7 @@ class Output:
     safe_cells: bool = False
     history: History | None = None
     report: HistoryReport | None = None
+    campaign: CampaignResult | None = None
 
     @cached_property
     def export_options(self) -> ExportOptions:
@@ -111,8 +117,9 @@ class Format:
         One file per drone and sortie.
     needs_geo : bool
         A flight-software format: only for a geo-referenced mission.
-    subject : {"plan", "flight"}
-        What it renders: a plan, or a simulated or flown run (``output.history``).
+    subject : {"plan", "flight", "campaign"}
+        What it renders: a plan, a simulated or flown run (``output.history``), or a fault
+        campaign (``output.campaign``).
     read : callable, optional
         ``read(path)``: the reader of the files it writes, where sprayplan has one.
     """
@@ -414,6 +421,17 @@ register(Format("timeline_png", "Timeline (Gantt chart, PNG)", "timeline.png", "
                 "image/png", _gantt_png, subject="flight"))
 register(Format("flown_png", "Flown routes (PNG)", "routes.png", "_flown.png", "image/png",
                 _flown_png, subject="flight"))
+
+
+# a fault campaign ----------------------------------------------------------------------------
+def _campaign(o: Output) -> bytes:
+    if o.campaign is None:
+        raise ValueError("the campaign format needs output.campaign")
+    return _json(o.campaign.to_dict())
+
+
+register(Format("campaign", "Fault campaign (JSON)", "campaign.json", ".json", "application/json",
+                _campaign, subject="campaign"))
 
 
 __all__ = [
