@@ -8,13 +8,13 @@ naming the file, the line (WPL) or item (``.plan``) and the field.
 from __future__ import annotations
 
 import json
-import math
 import os
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
 from ..errors import InputError
+from .params import finite_number
 
 # MAVLink command numbers (common.xml) that the estimate knows
 NAV_WAYPOINT = 16
@@ -71,16 +71,6 @@ class MissionFile:
     items: tuple[Item, ...]
 
 
-def _num(text: str, file: str, row: int, field: str) -> float:
-    try:
-        v = float(text)
-    except ValueError:
-        raise InputError(f"not a number: {text!r}", file=file, row=row, field=field) from None
-    if not math.isfinite(v):
-        raise InputError(f"not a finite number: {text!r}", file=file, row=row, field=field)
-    return v
-
-
 _WPL_FIELDS = ("seq", "current", "frame", "command", "param1", "param2", "param3", "param4",
                "lat", "lon", "alt", "autocontinue")
 
@@ -98,7 +88,7 @@ def parse_wpl(text: str, file: str = "<mission>") -> MissionFile:
         cols = raw.split()
         if len(cols) != 12:
             raise InputError(f"expected 12 columns, found {len(cols)}", file=file, row=row)
-        vals = [_num(c, file, row, f) for c, f in zip(cols, _WPL_FIELDS)]
+        vals = [finite_number(c, file, row, f) for c, f in zip(cols, _WPL_FIELDS)]
         for k in (0, 2, 3):
             if vals[k] != int(vals[k]) or vals[k] < 0:
                 raise InputError(f"must be a whole number >= 0, got {cols[k]}", file=file, row=row,
@@ -127,7 +117,7 @@ def parse_plan(text: str, file: str = "<mission>") -> MissionFile:
     hp = mission.get("plannedHomePosition")
     if not (isinstance(hp, list) and len(hp) == 3):
         raise InputError("must be [lat, lon, alt]", file=file, field="mission.plannedHomePosition")
-    home = tuple(_num(str(v), file, 0, "mission.plannedHomePosition") for v in hp)
+    home = tuple(finite_number(str(v), file, 0, "mission.plannedHomePosition") for v in hp)
     raw_items = mission.get("items")
     if not isinstance(raw_items, list):
         raise InputError("must be a list", file=file, field="mission.items")
@@ -143,7 +133,8 @@ def parse_plan(text: str, file: str = "<mission>") -> MissionFile:
         params = obj.get("params")
         if not (isinstance(params, list) and len(params) == 7):
             raise InputError("must be a list of 7 numbers", field="params", **where)
-        vals = [0.0 if p is None else _num(str(p), file, k, f"params[{i}]") for i, p in enumerate(params)]
+        vals = [0.0 if p is None else finite_number(str(p), file, k, f"params[{i}]")
+                for i, p in enumerate(params)]
         for f in ("command", "frame"):
             if not isinstance(obj.get(f), int) or obj[f] < 0:
                 raise InputError(f"must be a whole number >= 0, got {obj.get(f)!r}", field=f, **where)

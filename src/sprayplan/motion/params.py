@@ -113,6 +113,17 @@ FILE_SCALE: dict[str, float] = {
 _QGC_LINE = re.compile(r"^\s*\d+\s+\d+\s+([A-Za-z0-9_]+)\s+(\S+)\s+\d+\s*$")
 
 
+def finite_number(text: str, file: str, row: int, field: str) -> float:
+    """A finite float from a text cell, or an InputError naming the file, row and field."""
+    try:
+        v = float(text)
+    except ValueError:
+        raise InputError(f"not a number: {text!r}", file=file, row=row, field=field) from None
+    if not math.isfinite(v):
+        raise InputError(f"not a finite number: {text!r}", file=file, row=row, field=field)
+    return v
+
+
 def parse_param_text(text: str, file: str = "<params>") -> dict[str, float]:
     """Parse a Mission Planner or QGroundControl parameter file into ``{NAME: file value}``.
 
@@ -135,13 +146,7 @@ def parse_param_text(text: str, file: str = "<params>") -> dict[str, float]:
             name, value = parts
         if not re.fullmatch(r"[A-Za-z][A-Za-z0-9_]*", name):
             raise InputError(f"not a parameter name: {name!r}", file=file, row=row)
-        try:
-            v = float(value)
-        except ValueError:
-            raise InputError(f"not a number: {value!r}", file=file, row=row, field=name) from None
-        if not math.isfinite(v):
-            raise InputError(f"not a finite number: {value!r}", file=file, row=row, field=name)
-        out[name.upper()] = v
+        out[name.upper()] = finite_number(value, file, row, name)
     return out
 
 
