@@ -376,7 +376,7 @@ def plan_and_write(mission: Mission, args: argparse.Namespace) -> Result | None:
                                       interrupted=interrupt.flag), indent=1))
     elif not args.quiet:
         print(result.summary())
-        print(f"wrote {out / 'plan.json'}, {out / 'plan.csv'}, {out / 'routes.png'}")
+        print("wrote " + ", ".join(str(out / n) for n in OUTPUT_NAMES))
         if exported:
             print(f"exported {len(exported)} files to {out}: "
                   + ", ".join(p.name for p in exported[:6])
@@ -796,13 +796,13 @@ def cmd_simulate(args: argparse.Namespace) -> int:
     with output_set(out) as tmp:
         written = formats.write_files(formats.Output(history.plan, history=history, report=report),
                                       [f.key for f in formats.of("flight")], tmp)
-    figures = [out / p.name for p in written if p.suffix == ".png"]
+    files = [out / p.name for p in written]
     if not args.quiet:
         print("\n".join(event_lines(history) or ["no events: the plan flies as planned"]))
         print(coverage_line(history, report))
         for v in report.violations[:10]:
             print(f"  check: {v}")
-        print(f"wrote {out / 'timeline.json'}, " + ", ".join(str(f) for f in figures))
+        print("wrote " + ", ".join(str(f) for f in files))
     return 0 if report.ok else 1
 
 
