@@ -64,7 +64,7 @@ def test_the_cli_writes_exactly_the_registry_files_and_they_read_back(tmp_path, 
     doc = json.loads((out / "plan.json").read_text())
     assert plan_to_dict(back, doc["solver"]) == doc
     # the same entry renders the same bytes for the web (apart from the download's own rules)
-    web = exports.download(FORMATS["json"], back, doc["solver"])
+    web = exports.EXPORTS["json"].render(back, doc["solver"])
     assert web == (out / "plan.json").read_bytes()
 
 
@@ -72,7 +72,7 @@ def test_downloads_are_the_files_and_the_zip_holds_every_download():
     plan = _plan()
     solver = {"method": "greedy", "seed": 0}
     csv_file = dict(FORMATS["csv"].files(Output(plan)))["plan.csv"].decode()
-    download = exports.download(FORMATS["csv"], plan, solver).decode()
+    download = exports.EXPORTS["csv"].render(plan, solver).decode()
     assert ",=1+1," in csv_file  # the CLI writes the ids as they are
     assert ',"\'=1+1",' in download and ",=1+1," not in download  # spreadsheet-safe
     z = zipfile.ZipFile(io.BytesIO(exports.zip_all(plan, solver, "tiny_plan1")))
@@ -90,7 +90,7 @@ def test_a_registered_format_is_offered_everywhere(monkeypatch):
     fmt = Format("ids", "Target ids", "ids.txt", "_ids.txt", "text/plain",
                  lambda o: "\n".join(o.plan.mission.ids).encode())
     monkeypatch.setitem(FORMATS, "ids", fmt)
-    assert "ids" in exports.EXPORTS and exports.EXPORTS["ids"] is fmt
+    assert "ids" in exports.EXPORTS and exports.EXPORTS["ids"].format is fmt
     z = zipfile.ZipFile(io.BytesIO(exports.zip_all(plan, {}, "s")))
     assert z.read("s_ids.txt").decode().splitlines()[0] == "=1+1"
     assert formats.render_files(Output(plan), ["ids"]) == [("ids.txt", fmt.render(Output(plan)))]

@@ -570,7 +570,7 @@ def create_app(
         else:
             f = exports.EXPORTS[fmt]
             try:
-                data = exports.download(f, plan, row.solver)
+                data = f.render(plan, row.solver)
             except SprayplanError as e:
                 raise ApiError(422, f"cannot export plan {plan_id} as {fmt}: {e}", "fmt") from None
             media, name = f.media_type, stem + f.suffix

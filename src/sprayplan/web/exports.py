@@ -9,23 +9,59 @@ one file per sortie) need a geo-referenced mission.
 from __future__ import annotations
 
 from collections.abc import Iterator, Mapping
+from dataclasses import dataclass
 from typing import Any
 
 from .. import formats
 from ..formats import Format
 from ..plan import Plan
 
-ExportFormat = Format
+
+def _output(plan: Plan, solver: dict[str, Any]) -> formats.Output:
+    title = f"{plan.mission.name or 'mission'} ({solver.get('method', '')})"
+    return formats.Output(plan, solver, title=title, dpi=100, safe_cells=True)
 
 
-class _PlanFormats(Mapping[str, Format]):
+@dataclass(frozen=True)
+class ExportFormat:
+    """A registered plan format as the web offers it: its key, label, download suffix and
+    media type, and ``render(plan, solver)``, the download's bytes."""
+
+    format: Format
+
+    @property
+    def key(self) -> str:
+        return self.format.key
+
+    @property
+    def label(self) -> str:
+        return self.format.label
+
+    @property
+    def suffix(self) -> str:
+        return self.format.suffix
+
+    @property
+    def media_type(self) -> str:
+        return self.format.media_type
+
+    @property
+    def needs_geo(self) -> bool:
+        return self.format.needs_geo
+
+    def render(self, plan: Plan, solver: dict[str, Any]) -> bytes:
+        """The download of ``plan`` in this format."""
+        return self.format.download(_output(plan, solver))
+
+
+class _PlanFormats(Mapping[str, ExportFormat]):
     """The registry's plan formats, by key, as registered (formats registered later too)."""
 
-    def __getitem__(self, key: str) -> Format:
+    def __getitem__(self, key: str) -> ExportFormat:
         fmt = formats.FORMATS[key]
         if fmt.subject != "plan":
             raise KeyError(key)
-        return fmt
+        return ExportFormat(fmt)
 
     def __iter__(self) -> Iterator[str]:
         return iter([f.key for f in formats.of("plan")])
@@ -34,17 +70,7 @@ class _PlanFormats(Mapping[str, Format]):
         return len(formats.of("plan"))
 
 
-EXPORTS: Mapping[str, Format] = _PlanFormats()
-
-
-def _output(plan: Plan, solver: dict[str, Any]) -> formats.Output:
-    title = f"{plan.mission.name or 'mission'} ({solver.get('method', '')})"
-    return formats.Output(plan, solver, title=title, dpi=100, safe_cells=True)
-
-
-def download(fmt: Format, plan: Plan, solver: dict[str, Any]) -> bytes:
-    """The download of ``plan`` as ``fmt``."""
-    return fmt.download(_output(plan, solver))
+EXPORTS: Mapping[str, ExportFormat] = _PlanFormats()
 
 
 def zip_all(plan: Plan, solver: dict[str, Any], stem: str) -> bytes:
