@@ -12,7 +12,7 @@ from typing import Any
 
 import numpy as np
 
-from . import __version__
+from . import __version__, formats
 from .errors import InfeasibleError, InputError, PlanValidationError, SprayplanError
 from .fleet import DRONE_FIELDS, MAX_FLEET, PRESETS, Drone, parse_fleet
 from .heights import HeightModel
@@ -24,8 +24,6 @@ from .io import (
     read_mission,
     read_text,
     warn_hold_rounding,
-    write_plan_csv,
-    write_plan_json,
 )
 from .io._values import number, point
 from .io.output_set import check_out_dir, output_set
@@ -36,11 +34,11 @@ from .solvers import (
     METHODS,
     FirstOf,
     MaxIterations,
-    MaxRuntime,
-    NoImprovement,
     ProgressEvent,
     Result,
     Stop,
+    default_stop,
+    method_params,
     solve,
 )
 from .warmup import FIRST_RUN_MESSAGE, warm_up
@@ -216,6 +214,9 @@ def add_solver_options(p: argparse.ArgumentParser, time_limit: float | None = No
                    help="stop after N search iterations: the same seed then gives the same "
                    "plan on any machine (a time limit cuts the search wherever the clock is)")
     g.add_argument("--seed", type=int, default=0, help="random seed (default 0)")
+    g.add_argument("--params", metavar="FILE.toml",
+                   help="the method's knobs (its Params fields) from a TOML file, e.g. "
+                   "population = 30; knobs left out keep their defaults")
     g.add_argument("--out", default="sprayplan-out", help="output folder (default sprayplan-out)")
     g.add_argument("--dry-run", action="store_true",
                    help="read and check the input and the output folder, plan nothing")
@@ -290,7 +291,7 @@ def _apply_motion_options(mission: Mission, args: argparse.Namespace) -> Mission
     return mission
 
 
-OUTPUT_NAMES = ("plan.json", "plan.csv", "routes.png")
+OUTPUT_NAMES = tuple(formats.output_names("plan"))  # plan.json, plan.csv, routes.png
 
 
 def _say(args: argparse.Namespace, text: str) -> None:
@@ -299,18 +300,17 @@ def _say(args: argparse.Namespace, text: str) -> None:
         print(f"sprayplan: {text}", file=sys.stderr, flush=True)
 
 
-def _stop(args: argparse.Namespace, mission: Mission, interrupt: Interrupt) -> Stop:
+def _stop(args: argparse.Namespace, mission: Mission, interrupt: Interrupt,
+          params: Any = None) -> Stop:
     """Ctrl-C, plus --iterations, plus (without --time-limit) the method's own budget."""
     criteria: list[Stop] = [interrupt]
     if args.iterations is not None:
         criteria.append(MaxIterations(args.iterations))
-    elif args.time_limit is None and args.method == "memetic":
-        # memetic's own default budget applies only when no stop is given: build it here
-        from .solvers.memetic import Params as MemeticParams
-
-        p = MemeticParams()
-        criteria += [MaxRuntime(p.default_time),
-                     NoImprovement(p.default_patience or max(500, 20 * mission.n))]
+    elif args.time_limit is None:
+        # the method's own budget applies only when no stop is given: build it here
+        own = default_stop(args.method, mission, params)
+        if own is not None:
+            criteria.append(own)
     return FirstOf(*criteria)
 
 
@@ -318,9 +318,8 @@ def plan_and_write(mission: Mission, args: argparse.Namespace) -> Result | None:
     """Check the output folder and options, solve (Ctrl-C ends the search and keeps the
     best plan), validate, write plan.json, plan.csv and routes.png (and the requested
     exports) as one set, print the summary. With --dry-run, only the checks."""
-    from .plot import write_route_map
-
-    formats, options = _export_request(args, mission)
+    exports, options = _export_request(args, mission)
+    params = method_params(args.method).from_file(args.params) if args.params else None
     out = Path(args.out)
     check_out_dir(out, OUTPUT_NAMES)
     if args.time_limit is None and args.iterations is None:
@@ -352,25 +351,24 @@ def plan_and_write(mission: Mission, args: argparse.Namespace) -> Result | None:
              f"{args.seed}); Ctrl-C stops and keeps the best plan")
         try:
             result = solve(mission, args.method, time_limit=args.time_limit, seed=args.seed,
-                           progress=bar, stop=_stop(args, mission, interrupt))
+                           params=params, progress=bar,
+                           stop=_stop(args, mission, interrupt, params))
         finally:
             bar.close()
         solver = {"method": result.method, "seed": result.seed, "runtime": result.runtime,
                   "time_limit": args.time_limit, "iterations": result.iterations}
         if args.iterations is not None:
             solver["max_iterations"] = args.iterations
+        if params is not None:
+            solver["params"] = params.to_dict()
         if interrupt.flag:
             solver["interrupted"] = True
-        exported: list[Path] = []
+        output = formats.Output(result.plan, solver, options,
+                                title=f"{mission.name or 'mission'}, {result.method}")
         with output_set(out) as tmp:  # all files or none
-            if formats:  # first: a plan that cannot be flown safely stops here
-                from .export import write_exports
-
-                exported = [out / p.name for p in write_exports(result.plan, tmp, formats, options)]
-            write_plan_json(result.plan, tmp / "plan.json", solver)
-            write_plan_csv(result.plan, tmp / "plan.csv")
-            write_route_map(result.plan, tmp / "routes.png",
-                            title=f"{mission.name or 'mission'}, {result.method}")
+            # exports first: a plan that cannot be flown safely stops here
+            exported = [out / p.name for p in formats.write_files(output, exports, tmp)]
+            formats.write_files(output, [f.key for f in formats.of("plan", geo=False)], tmp)
     _warn_idle(result)
     files = [out / n for n in OUTPUT_NAMES] + exported
     if args.json:
@@ -378,7 +376,7 @@ def plan_and_write(mission: Mission, args: argparse.Namespace) -> Result | None:
                                       interrupted=interrupt.flag), indent=1))
     elif not args.quiet:
         print(result.summary())
-        print(f"wrote {out / 'plan.json'}, {out / 'plan.csv'}, {out / 'routes.png'}")
+        print("wrote " + ", ".join(str(out / n) for n in OUTPUT_NAMES))
         if exported:
             print(f"exported {len(exported)} files to {out}: "
                   + ", ".join(p.name for p in exported[:6])
@@ -408,12 +406,11 @@ def _export_request(args: argparse.Namespace, mission: Mission) -> tuple[list[st
     """The export formats and options, checked before solving (so bad options fail fast)."""
     if not getattr(args, "export", None):
         return [], None
-    from .export import ExportOptions, parse_formats
+    from .export import ExportOptions, read_dem
     from .export.items import check_exportable
     from .plan import Plan
 
-    formats = parse_formats(args.export)
-    from .export import read_dem
+    keys = formats.parse_formats(args.export)
 
     options = ExportOptions(frame=args.frame, sprayer=args.sprayer, servo=args.servo,
                             pwm_on=args.pwm_on, pwm_off=args.pwm_off, end=args.end,
@@ -426,7 +423,7 @@ def _export_request(args: argparse.Namespace, mission: Mission) -> tuple[list[st
         from .export.items import check_dem
 
         check_dem(mission, options.dem)
-    return formats, options
+    return keys, options
 
 
 def cmd_plan(args: argparse.Namespace) -> int:
@@ -729,16 +726,10 @@ def build_parser() -> argparse.ArgumentParser:
 
 
 def cmd_simulate(args: argparse.Namespace) -> int:
-    from .io import atomic, read_plan
+    from .io import read_plan
     from .sim import campaign, check_history, simulate
     from .sim.events import Event, check_events, parse_battery, parse_fail, read_scenario
-    from .sim.output import (
-        campaign_lines,
-        coverage_line,
-        event_lines,
-        write_figures,
-        write_timeline,
-    )
+    from .sim.output import campaign_lines, coverage_line, event_lines
 
     if args.campaign is not None and args.campaign < 1:
         raise InputError(f"the campaign needs N >= 1 scenarios, got {args.campaign}",
@@ -756,8 +747,8 @@ def cmd_simulate(args: argparse.Namespace) -> int:
     if args.scenario:
         events += read_scenario(args.scenario, m)
     check_events(events)
-    out = check_out_dir(args.out, ["campaign.json"] if args.campaign is not None else
-                        ["timeline.json", "timeline.png", "routes.png"])
+    out = check_out_dir(args.out, formats.output_names(
+        "campaign" if args.campaign is not None else "flight"))
     if args.campaign is not None:
         if events:
             raise InputError("a campaign draws its own events: drop --fail, --battery-factor, "
@@ -786,7 +777,7 @@ def cmd_simulate(args: argparse.Namespace) -> int:
                     args, "stopping the campaign after this scenario (Ctrl-C again to abort)")):
                 res = campaign(plan, args.campaign, args.seed, budget=budget, rounds=rounds,
                                progress=tick, stop=interrupt)
-        atomic.write_text(out / "campaign.json", json.dumps(res.to_dict(), indent=1) + "\n")
+        formats.write_files(formats.Output(plan, campaign=res), ["campaign"], out)
         if not args.quiet:
             print("\n".join(campaign_lines(res)))
             print(f"wrote {out / 'campaign.json'}")
@@ -803,14 +794,15 @@ def cmd_simulate(args: argparse.Namespace) -> int:
     history = simulate(plan, events, budget=budget, rounds=rounds, seed=args.seed)
     report = check_history(history)
     with output_set(out) as tmp:
-        write_timeline(history, tmp / "timeline.json", report)
-        figures = [out / f.name for f in write_figures(history, tmp)]
+        written = formats.write_files(formats.Output(history.plan, history=history, report=report),
+                                      [f.key for f in formats.of("flight")], tmp)
+    files = [out / p.name for p in written]
     if not args.quiet:
         print("\n".join(event_lines(history) or ["no events: the plan flies as planned"]))
         print(coverage_line(history, report))
         for v in report.violations[:10]:
             print(f"  check: {v}")
-        print(f"wrote {out / 'timeline.json'}, " + ", ".join(str(f) for f in figures))
+        print("wrote " + ", ".join(str(f) for f in files))
     return 0 if report.ok else 1
 
 
