@@ -23,6 +23,7 @@ from sprayplan.export import ExportOptions, plan_missions, sortie_violations
 from sprayplan.export import items as mi
 from sprayplan.export.clearance import ground_model
 from sprayplan.io import read_mission
+from sprayplan.options import MissionOptions
 
 ROOT = Path(__file__).resolve().parents[1]
 CANDIDATES = [ROOT.parents[k] / "shared" / "data" / "chablais3_trees110_l93.csv" for k in (0, 1)]
@@ -38,8 +39,8 @@ def main() -> int:
     if data is None:
         print("the Chablais 3 survey is not in ../shared/data: skipped")
         return 0
-    mission = read_mission(data, crs="EPSG:2154", columns=COLUMNS, base=(974336.0, 6581661.0, 1359.0),
-                           drones=3, speed=3.0, spray_time=3.0)
+    mission = read_mission(data, MissionOptions(crs="EPSG:2154", columns=COLUMNS, base=(974336.0, 6581661.0, 1359.0),
+                           drones=3, speed=3.0, spray_time=3.0))
     plan = solve(mission, "greedy", seed=0).plan
     print(f"Chablais 3: {mission.n} trees, {sum(len(r.sorties) for r in plan.routes)} sorties, "
           f"crown margin {mi.DEFAULT_CROWN_MARGIN:g} m")

@@ -36,6 +36,7 @@ from sprayplan.geo import GeoRef
 from sprayplan.io import read_mission
 from sprayplan.live import EmulatorProcess, Faults, FlyOptions, MissionControl, ScaledClock
 from sprayplan.mission import Mission
+from sprayplan.options import MissionOptions
 from sprayplan.plan import Plan
 from sprayplan.sim.check import check_history
 
@@ -62,8 +63,8 @@ def geo_demo(n: int, drones: int, endurance: float) -> Mission:
     base = geo.to_geodetic(b + np.array([5.0 * away[0], 5.0 * away[1], 0.0]))
     fleet = [Drone(speed=5.0, endurance=endurance, reserve=30.0, swap_time=20.0,
                    motion="vehicle") for _ in range(drones)]
-    return read_mission(path, base=(float(base[0]), float(base[1]), float(base[2])),
-                        fleet=fleet, spray_time=2.0)
+    return read_mission(path, MissionOptions(base=(float(base[0]), float(base[1]), float(base[2])),
+                        fleet=fleet, spray_time=2.0))
 
 
 def ports(n: int) -> list[int]:

@@ -21,6 +21,7 @@ import numpy as np
 
 import sprayplan as sp
 from sprayplan.io import read_mission
+from sprayplan.options import MissionOptions
 
 REPO = Path(__file__).resolve().parent.parent
 
@@ -68,7 +69,7 @@ def main(argv: list[str] | None = None) -> int:
         print("no instance of the BKS file found in the instance folder; skipping")
         return 0
     # compile the kernels outside the timed runs
-    warm = read_mission(args.instances / f"{cases[0][0]}.tsp", drones=2)
+    warm = read_mission(args.instances / f"{cases[0][0]}.tsp", MissionOptions(drones=2))
     sp.solve(warm, args.method, stop=sp.MaxIterations(3), seed=0)
     print(f"method {args.method}, {args.time_limit:g} s per run, {args.seeds} seeds")
     head = f"{'instance':<10} {'m':>2} {'seed':>4} {'makespan':>10} {'BKS':>10} {'gap BKS %':>9} {'LB':>10} {'gap LB %':>8} {'t best s':>8} {'t s':>6}"
@@ -76,7 +77,7 @@ def main(argv: list[str] | None = None) -> int:
     print("-" * len(head))
     summary = []
     for name, m in cases:
-        mission = read_mission(args.instances / f"{name}.tsp", drones=m)
+        mission = read_mission(args.instances / f"{name}.tsp", MissionOptions(drones=m))
         gaps = []
         for seed in range(args.seeds):
             t0 = time.perf_counter()

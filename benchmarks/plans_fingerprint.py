@@ -28,6 +28,7 @@ from sprayplan.demo import demo_mission
 from sprayplan.fleet import Drone
 from sprayplan.heights import HeightModel
 from sprayplan.io import read_mission
+from sprayplan.options import MissionOptions
 from sprayplan.solvers import METHODS, MaxIterations
 
 REPO = Path(__file__).resolve().parent.parent
@@ -46,10 +47,9 @@ def missions() -> list[tuple[str, Mission]]:
     b = Drone(speed=4.0, endurance=240.0, reserve=10.0, tank=8.0, swap_time=60.0)
     hills = Mission.build([0.0, 0.0, 0.0], np.column_stack([xy, tops]), drones=[a, a, b],
                           spray_time=2.0, dose=0.3, heights=HeightModel())
-    survey = read_mission(REPO / "tests" / "data" / "chablais3_trees110_l93.csv",
-                          crs="EPSG:2154",
+    survey = read_mission(REPO / "tests" / "data" / "chablais3_trees110_l93.csv", MissionOptions(crs="EPSG:2154",
                           columns="id=tree_no,x=x_l93,y=y_l93,ground_alt=ground_z_m,height=height_m",
-                          base=[974336, 6581661, 1359], preset="t40", dose=0.5, drones=2)
+                          base=[974336, 6581661, 1359], preset="t40", dose=0.5, drones=2))
     return [("demo n=60 m=3", demo_mission(n=60, drones=3, spray_time=3)),
             ("demo n=163 m=5", demo_mission(drones=5)),
             ("t40 fleet n=450 m=2", fleet_mission(450, 2)),

@@ -24,6 +24,7 @@ import numpy as np
 
 from sprayplan import Mission, solve
 from sprayplan.io import read_mission
+from sprayplan.options import MissionOptions
 from sprayplan.solvers import warm_up
 
 REPO = Path(__file__).resolve().parent.parent
@@ -38,7 +39,7 @@ def instances(m: int) -> list[tuple[str, object]]:
     for name in FILES:
         path = SHARED / name
         if path.exists():
-            out.append((name.removesuffix(".tsp"), lambda p=path: read_mission(p, drones=m)))
+            out.append((name.removesuffix(".tsp"), lambda p=path: read_mission(p, MissionOptions(drones=m))))
         else:
             print(f"# {path} not found: skipped")
     rng = np.random.default_rng(0)

@@ -27,6 +27,7 @@ from pyproj import Transformer
 import sprayplan as sp
 from sprayplan.export import ExportOptions, write_exports
 from sprayplan.io import read_mission, write_plan_json
+from sprayplan.options import MissionOptions
 
 HERE = Path(__file__).resolve().parent
 # ../shared next to the repository (also two levels up, for a git worktree in a subfolder)
@@ -55,8 +56,9 @@ def main() -> int:
     print(f"base: x={base_x}, y={base_y} (EPSG:2154) = lat {lat:.7f}, lon {lon:.7f}, "
           f"alt {base_alt} m AMSL")
 
-    mission = read_mission(data, crs="EPSG:2154", columns=COLUMNS, base=(lat, lon, base_alt),
-                           drones=args.drones, speed=3.0, spray_time=3.0)
+    mission = read_mission(data, MissionOptions(crs="EPSG:2154", columns=COLUMNS,
+                                                base=(lat, lon, base_alt), drones=args.drones,
+                                                speed=3.0, spray_time=3.0))
     assert mission.heights is not None and mission.geo is not None
     crowns = mission.geo.to_geodetic(mission.targets)[:, 2]
     print(f"{mission.n} trees, crown tops {crowns.min():.1f}-{crowns.max():.1f} m AMSL; spray "

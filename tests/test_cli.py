@@ -9,6 +9,7 @@ import pytest
 
 from sprayplan.cli import main
 from sprayplan.io import read_plan
+from sprayplan.options import MissionOptions
 
 
 def run(args, capsys):
@@ -159,7 +160,7 @@ def test_semicolon_csv_with_decimal_commas_plans_like_the_comma_one(tmp_path, ca
     tsv.write_text("id\tx\ty\tz\nA\t1.5\t2\t0\nB\t3\t4.25\t1\n")
     from sprayplan.io import read_mission
 
-    ms = [read_mission(p, base=(0, 0, 0)) for p in (comma, semi, tsv)]
+    ms = [read_mission(p, MissionOptions(base=(0, 0, 0))) for p in (comma, semi, tsv)]
     for m in ms[1:]:
         assert m.ids == ms[0].ids
         assert (m.targets == ms[0].targets).all()

@@ -4,6 +4,7 @@ import numpy as np
 import pytest
 
 from sprayplan import demo_field
+from sprayplan.options import MissionOptions
 
 
 def test_demo_is_deterministic_and_shaped_like_the_papers_field():
@@ -43,11 +44,11 @@ def test_sample_inputs_read_back_and_match_examples(tmp_path, capsys):
 
     assert main(["demo", "--write-inputs", str(tmp_path / "in"), "-q"]) == 0
     d = tmp_path / "in"
-    plain = read_mission(d / "trees.csv", base=(0, 0, 0))
-    euro = read_mission(d / "trees_semicolon.csv", base=(0, 0, 0))
+    plain = read_mission(d / "trees.csv", MissionOptions(base=(0, 0, 0)))
+    euro = read_mission(d / "trees_semicolon.csv", MissionOptions(base=(0, 0, 0)))
     assert plain.n == 40 and plain.ids[0] == "T001" and plain.total_dose > 0
     assert (euro.targets == plain.targets).all() and (euro.dose == plain.dose).all()
-    geo = read_mission(d / "trees_geo.csv", base=(44.1201, 4.8402, 42.37), flow_rate=3.0)
+    geo = read_mission(d / "trees_geo.csv", MissionOptions(base=(44.1201, 4.8402, 42.37), flow_rate=3.0))
     assert geo.n == 40 and geo.geo is not None and (geo.dose == plain.dose).all()
     assert np.allclose(geo.spray_time, plain.dose / 3.0 * 60.0)  # L / (L/min), in s
     # the geo survey is the same field: the same horizontal layout around the base

@@ -21,6 +21,7 @@ from sprayplan.errors import InputError
 from sprayplan.export import ExportOptions, plan_missions, write_exports
 from sprayplan.export import items as mi
 from sprayplan.io import read_mission, read_plan
+from sprayplan.options import MissionOptions
 
 from .geo_data import BASE_L93, l93_csv, survey
 
@@ -31,8 +32,8 @@ L93_COLUMNS = "id=tree_no,x=x_l93,y=y_l93,ground_alt=ground_z_m,height=height_m"
 def mission(tmp_path_factory: pytest.TempPathFactory) -> Mission:
     f = tmp_path_factory.mktemp("survey") / "trees_l93.csv"
     f.write_text(l93_csv(survey(24, seed=7, spacing=4.0)))
-    return read_mission(f, crs="EPSG:2154", columns=L93_COLUMNS, base=BASE_L93, drones=3,
-                        speed=2.5, spray_time=3.0)
+    return read_mission(f, MissionOptions(crs="EPSG:2154", columns=L93_COLUMNS, base=BASE_L93, drones=3,
+                        speed=2.5, spray_time=3.0))
 
 
 @pytest.fixture(scope="module", name="plan")
@@ -276,7 +277,7 @@ def test_terrain_frame_needs_ground(tmp_path: Path) -> None:
         f"{i},{la},{lo},{g + h}\n" for i, la, lo, g, h in
         zip(s["id"], s["lat"], s["lon"], s["ground"], s["height"])))
     from .geo_data import base_latlon
-    m = read_mission(f, base=base_latlon())
+    m = read_mission(f, MissionOptions(base=base_latlon()))
     p = solve(m, "greedy", seed=0).plan
     with pytest.raises(InputError, match="terrain altitude frame needs the ground"):
         write_exports(p, tmp_path / "o", ["qgc"], ExportOptions(frame="terrain"))
@@ -322,8 +323,8 @@ def _field(tmp_path: Path, trees: list[tuple[float, float, float, float]], *,
                     + (f",{radius[k]}" if radius else ""))
     f = tmp_path / name
     f.write_text("\n".join(rows) + "\n")
-    return read_mission(f, base=(ORIGIN[0], ORIGIN[1], base_alt), drones=drones, speed=3.0,
-                        spray_time=2.0, **kw)  # type: ignore[arg-type]
+    return read_mission(f, MissionOptions(base=(ORIGIN[0], ORIGIN[1], base_alt), drones=drones, speed=3.0,
+                        spray_time=2.0, **kw))  # type: ignore[arg-type]
 
 
 def _one_sortie(m: Mission) -> Plan:

@@ -18,6 +18,7 @@ from sprayplan.io import (
     read_mission,
     read_plan,
 )
+from sprayplan.options import MissionOptions
 from sprayplan.validate import validate
 
 
@@ -133,8 +134,8 @@ def test_old_single_sortie_plan_files_still_read(tmp_path):
 
 def test_read_mission_with_a_preset_keeps_the_file_doses(tmp_path):
     csv = _trees_csv(tmp_path / "trees.csv", n=12)
-    m = read_mission(csv, base=(0, 0, 0), preset="t40", drones=2, dose=1.0,
-                     drone_fields={"swap_time": 10})
+    m = read_mission(csv, MissionOptions(base=(0, 0, 0), preset="t40", drones=2, dose=1.0,
+                     swap_time=10))
     assert m.m == 2 and all(d.swap_time == 10 and d.tank == 40 for d in m.drones)
     assert m.dose[0] == pytest.approx(0.05)  # the file's column wins over dose=1.0
 
@@ -163,7 +164,7 @@ def test_options_on_a_mission_file_keep_the_fleet_figures(tmp_path):
     m = Mission.build([0, 0, 0], [[5, 5, 1], [10, 0, 2]], drones=fleet, dose=[0.3, 0.7])
     path = tmp_path / "m.json"
     path.write_text(json.dumps(mission_to_dict(m)))
-    back = read_mission(path, endurance=250.0, drone_fields={"swap_time": 33})
+    back = read_mission(path, MissionOptions(endurance=250.0, swap_time=33))
     assert [d.endurance for d in back.drones] == [250.0, 250.0]
     assert [d.tank for d in back.drones] == [40.0, 10.0]
     assert [d.reserve for d in back.drones] == [20.0, 0.0]

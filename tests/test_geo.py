@@ -14,6 +14,7 @@ from sprayplan import cli
 from sprayplan.errors import InputError
 from sprayplan.geo import GeoRef, check_latlon, parse_crs
 from sprayplan.io import read_mission
+from sprayplan.options import MissionOptions
 
 from .geo_data import BASE_L93, base_latlon, l93_csv, latlon_csv, survey
 
@@ -49,7 +50,7 @@ def test_projected_survey_becomes_an_enu_mission(tmp_path: Path) -> None:
     s = survey(25)
     f = tmp_path / "trees_l93.csv"
     f.write_text(l93_csv(s))
-    m = read_mission(f, crs="EPSG:2154", columns=L93_COLUMNS, base=BASE_L93, drones=2, speed=3)
+    m = read_mission(f, MissionOptions(crs="EPSG:2154", columns=L93_COLUMNS, base=BASE_L93, drones=2, speed=3))
     assert m.geo is not None and m.heights is not None and m.heights.ground is not None
     assert m.geo.crs == "EPSG:2154"
     assert m.ids == tuple(s["id"])
@@ -64,7 +65,7 @@ def test_projected_survey_becomes_an_enu_mission(tmp_path: Path) -> None:
     d_enu = np.hypot(*(m.targets[1, :2] - m.targets[0, :2]))
     assert d_enu == pytest.approx(d_l93, rel=2e-3)
     # the same base given as lat/lon gives the same frame
-    m2 = read_mission(f, crs="EPSG:2154", columns=L93_COLUMNS, base=base_latlon(), drones=2)
+    m2 = read_mission(f, MissionOptions(crs="EPSG:2154", columns=L93_COLUMNS, base=base_latlon(), drones=2))
     assert m2.geo is not None
     assert m2.geo.lat == pytest.approx(m.geo.lat, abs=1e-12)
     np.testing.assert_allclose(m2.targets, m.targets, atol=1e-6)
@@ -92,9 +93,9 @@ def test_latlon_csv_geojson_and_kml_agree(tmp_path: Path) -> None:
     kml.write_text('<?xml version="1.0"?><kml xmlns="http://www.opengis.net/kml/2.2"><Document>'
                    f"{marks}<Placemark><name>edge</name><LineString><coordinates>0,0 1,1"
                    "</coordinates></LineString></Placemark></Document></kml>")
-    a = read_mission(csv_f, base=base)
-    b = read_mission(gj, base=base, columns={"ground_alt": "ground", "height": "h"})
-    c = read_mission(kml, base=base)
+    a = read_mission(csv_f, MissionOptions(base=base))
+    b = read_mission(gj, MissionOptions(base=base, columns={"ground_alt": "ground", "height": "h"}))
+    c = read_mission(kml, MissionOptions(base=base))
     for m in (b, c):
         assert m.ids == a.ids
         np.testing.assert_allclose(m.targets, a.targets, atol=0.01)
@@ -106,11 +107,11 @@ def test_crown_altitude_needs_a_base_altitude(tmp_path: Path) -> None:
     f = tmp_path / "t.csv"
     f.write_text(latlon_csv(s, alt=True))
     lat, lon, alt = base_latlon()
-    m = read_mission(f, base=(lat, lon, alt))
+    m = read_mission(f, MissionOptions(base=(lat, lon, alt)))
     assert m.heights is not None and m.heights.ground is None
     assert m.spray_time.tolist() == [2.5] * 5
     with pytest.raises(InputError, match="base altitude is needed"):
-        read_mission(f, base=(lat, lon))
+        read_mission(f, MissionOptions(base=(lat, lon)))
 
 
 def _cli(args: list[str], capsys: pytest.CaptureFixture[str]) -> tuple[int, str]:
@@ -220,10 +221,10 @@ def test_bad_geo_input_is_one_clear_line(name: str, kind: str, extra: list[str],
 def test_errors_name_the_row(tmp_path: Path) -> None:
     path = _write_bad("bad_number", tmp_path)
     with pytest.raises(InputError) as e:
-        read_mission(path, base=base_latlon())
+        read_mission(path, MissionOptions(base=base_latlon()))
     assert e.value.row == 3 and e.value.field == "lon"
     with pytest.raises(InputError, match="row 3") as e2:
-        read_mission(_write_bad("latlon_swapped_far", tmp_path), base=base_latlon())
+        read_mission(_write_bad("latlon_swapped_far", tmp_path), MissionOptions(base=base_latlon()))
     assert e2.value.field == "lat"
 
 
@@ -244,13 +245,13 @@ def test_geojson_and_kml_specifics(tmp_path: Path) -> None:
     gj.write_text(json.dumps({"type": "FeatureCollection", "features": [
         {"type": "Feature", "geometry": {"type": "Point", "coordinates": [45.0, 120.0, 10.0]}}]}))
     with pytest.raises(InputError, match=r"GeoJSON positions are \[lon, lat\]"):
-        read_mission(gj, base=(lat, lon, alt))
+        read_mission(gj, MissionOptions(base=(lat, lon, alt)))
     # a third coordinate is the crown top; properties win when they give ground and height
     gj.write_text(json.dumps({"type": "FeatureCollection", "features": [
         {"type": "Feature", "id": 7, "geometry": {"type": "Point", "coordinates": [lon + 1e-4, lat, alt + 9]}},
         {"type": "Feature", "id": 8, "geometry": {"type": "Point", "coordinates": [lon + 2e-4, lat, alt + 12]}},
     ]}))
-    m = read_mission(gj, base=(lat, lon, alt))
+    m = read_mission(gj, MissionOptions(base=(lat, lon, alt)))
     assert m.ids == ("7", "8") and m.geo is not None
     assert m.geo.to_geodetic(m.targets)[:, 2] == pytest.approx([alt + 9, alt + 12])
     # KML: an absolute altitude counts, clampToGround does not
@@ -260,16 +261,16 @@ def test_geojson_and_kml_specifics(tmp_path: Path) -> None:
     kml.write_text('<kml xmlns="http://www.opengis.net/kml/2.2"><Document>'
                    + pm.format(mode="<altitudeMode>absolute</altitudeMode>", lo=lon + 1e-4, la=lat,
                                z=alt + 7) + "</Document></kml>")
-    m = read_mission(kml, base=(lat, lon, alt))
+    m = read_mission(kml, MissionOptions(base=(lat, lon, alt)))
     assert m.ids == ("a",)
     assert m.geo is not None and m.geo.to_geodetic(m.targets)[0, 2] == pytest.approx(alt + 7)
     kml.write_text('<kml xmlns="http://www.opengis.net/kml/2.2">'
                    + pm.format(mode="", lo=lon + 1e-4, la=lat, z=alt + 7) + "</kml>")
     with pytest.raises(InputError, match="no altitude"):
-        read_mission(kml, base=(lat, lon, alt))
+        read_mission(kml, MissionOptions(base=(lat, lon, alt)))
     kml.write_text("<kml><Placemark>")
     with pytest.raises(InputError, match="not valid XML"):
-        read_mission(kml, base=(lat, lon, alt))
+        read_mission(kml, MissionOptions(base=(lat, lon, alt)))
 
 
 @pytest.mark.parametrize(("text", "message"), [
@@ -288,7 +289,7 @@ def test_ground_above_a_crown_is_refused(tmp_path: Path, capsys: pytest.CaptureF
     good = tmp_path / "lidar.csv"
     good.write_text("id,lat,lon,alt,ground_alt\n"
                     f"A,{lat + 1e-4},{lon},1372.5,1360.0\nB,{lat + 2e-4},{lon},1371.0,1361.0\n")
-    m = read_mission(good, base=(lat, lon, alt))
+    m = read_mission(good, MissionOptions(base=(lat, lon, alt)))
     assert m.heights is not None and m.heights.ground is not None
     back = m.geo.to_geodetic(np.column_stack([m.targets[:, :2], m.heights.ground]))  # type: ignore[union-attr]
     np.testing.assert_allclose(back[:, 2], [1360.0, 1361.0], atol=1e-6)
@@ -306,12 +307,12 @@ def test_ground_above_a_crown_is_refused(tmp_path: Path, capsys: pytest.CaptureF
     neg = tmp_path / "neg.csv"
     neg.write_text(f"id,lat,lon,ground_alt,height\nA,{lat + 1e-4},{lon},1360,-2\n")
     with pytest.raises(InputError) as e:
-        read_mission(neg, base=(lat, lon, alt))
+        read_mission(neg, MissionOptions(base=(lat, lon, alt)))
     assert (e.value.row, e.value.field) == (2, "height")
     both = tmp_path / "both.csv"
     both.write_text(f"id,lat,lon,alt,height\nA,{lat + 1e-4},{lon},1365,5\n")
     with pytest.raises(InputError, match="both a crown-top altitude and a tree height"):
-        read_mission(both, base=(lat, lon, alt))
+        read_mission(both, MissionOptions(base=(lat, lon, alt)))
 
 
 def test_crown_sizes_are_read_and_kept(tmp_path: Path) -> None:
@@ -324,7 +325,7 @@ def test_crown_sizes_are_read_and_kept(tmp_path: Path) -> None:
         f = tmp_path / f"{col}.csv"
         f.write_text(f"id,lat,lon,ground_alt,height,{col}\n" + "".join(
             f"T{k},{a},{b},{g},{h},{v}\n" for k, ((a, b, g, h), v) in enumerate(zip(rows, values))))
-        m = read_mission(f, base=(lat, lon, alt))
+        m = read_mission(f, MissionOptions(base=(lat, lon, alt)))
         assert m.heights is not None and m.heights.crown_radius is not None
         np.testing.assert_allclose(m.heights.crown_radius, np.array(values) * scale)
         # plan.json keeps them
@@ -336,9 +337,9 @@ def test_crown_sizes_are_read_and_kept(tmp_path: Path) -> None:
     bad = tmp_path / "bad.csv"
     bad.write_text(f"id,lat,lon,ground_alt,height,crown_radius\nA,{lat + 1e-4},{lon},1360,5,-1\n")
     with pytest.raises(InputError) as e:
-        read_mission(bad, base=(lat, lon, alt))
+        read_mission(bad, MissionOptions(base=(lat, lon, alt)))
     assert (e.value.row, e.value.field) == (2, "crown_radius")
     two = tmp_path / "two.csv"
     two.write_text(f"id,lat,lon,alt,crown_radius,crown_diameter\nA,{lat + 1e-4},{lon},1365,1,2\n")
     with pytest.raises(InputError, match="give one"):
-        read_mission(two, base=(lat, lon, alt))
+        read_mission(two, MissionOptions(base=(lat, lon, alt)))

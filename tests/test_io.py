@@ -17,6 +17,7 @@ from sprayplan.io import (
     write_plan_json,
 )
 from sprayplan.io.mission_json import mission_to_dict
+from sprayplan.options import MissionOptions
 
 DATA = Path(__file__).parent / "data"
 
@@ -147,11 +148,11 @@ def test_plan_csv_rows():
 def test_read_mission_dispatch_and_overrides(tmp_path):
     p = tmp_path / "t.csv"
     p.write_text("x,y,z\n1,1,1\n2,2,2\n")
-    with pytest.raises(InputError, match="--base"):
+    with pytest.raises(InputError, match=r"field .base.: a target CSV needs the base position"):
         read_mission(p)
-    m = read_mission(p, base=(0, 0, 0), drones=2, speed=3.0, spray_time=1.0)
+    m = read_mission(p, MissionOptions(base=(0, 0, 0), drones=2, speed=3.0, spray_time=1.0))
     assert (m.m, m.drones[0].speed, float(m.spray_time[0])) == (2, 3.0, 1.0)
     with pytest.raises(InputError, match="unknown file type"):
         read_mission(tmp_path / "t.xlsx")
     with pytest.raises(InputError, match="not found"):
-        read_mission(tmp_path / "none.csv", base=(0, 0))
+        read_mission(tmp_path / "none.csv", MissionOptions(base=(0, 0)))

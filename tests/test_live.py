@@ -28,6 +28,7 @@ from sprayplan.live import EmulatorProcess, Faults, FlyOptions, MissionControl, 
 from sprayplan.live import sorties as ls
 from sprayplan.live.cli import parse_vehicles_file
 from sprayplan.mission import Mission
+from sprayplan.options import MissionOptions
 from sprayplan.plan import Plan
 from sprayplan.sim.check import check_history
 from sprayplan.sim.output import timeline_dict
@@ -44,8 +45,8 @@ def mission(tmp_path_factory: pytest.TempPathFactory) -> Mission:
     f.write_text(l93_csv(survey(12, seed=7, spacing=4.0)))
     fleet = [Drone(speed=5.0, endurance=250.0, reserve=30.0, swap_time=20.0, motion="vehicle")
              for _ in range(3)]
-    return read_mission(f, crs="EPSG:2154", columns=COLUMNS, base=BASE_L93, fleet=fleet,
-                        spray_time=2.0)
+    return read_mission(f, MissionOptions(crs="EPSG:2154", columns=COLUMNS, base=BASE_L93, fleet=fleet,
+                        spray_time=2.0))
 
 
 @pytest.fixture(scope="module")

@@ -15,6 +15,7 @@ from sprayplan.errors import InfeasibleError
 from sprayplan.fleet import PRESETS, Drone, preset
 from sprayplan.heights import HeightModel
 from sprayplan.io import read_mission
+from sprayplan.options import MissionOptions
 from sprayplan.solvers import METHODS, MaxIterations
 from sprayplan.solvers.greedy import nearest_neighbour_order
 from sprayplan.sorties import fleet_arrays, split_tour
@@ -26,10 +27,10 @@ SURVEY = DATA / "chablais3_trees110_l93.csv"
 
 def _survey(drones: int, **fields: float) -> Mission:
     """The Chablais survey as ``sprayplan plan ... --preset t40 --dose 0.5`` reads it."""
-    return read_mission(SURVEY, crs="EPSG:2154",
+    return read_mission(SURVEY, MissionOptions(crs="EPSG:2154",
                         columns="id=tree_no,x=x_l93,y=y_l93,ground_alt=ground_z_m,height=height_m",
                         base=[974336, 6581661, 1359], preset="t40", dose=0.5, drones=drones,
-                        drone_fields=fields or None)
+                        **fields))
 
 
 SURVEY_CASES = [

@@ -25,6 +25,7 @@ from sprayplan import Mission, solve, validate
 from sprayplan.cli import main as cli_main
 from sprayplan.fleet import PRESETS
 from sprayplan.io import mission_to_dict, parse_targets_csv, plan_from_dict, read_mission
+from sprayplan.options import MissionOptions
 from sprayplan.web import Limits, create_app
 from sprayplan.web.store import RUNNING, Store
 
@@ -508,8 +509,8 @@ def test_preset_upload_needs_several_sorties(client: TestClient, tmp_path: Path)
     # the web layer reads it as the library does
     path = tmp_path / "trees.csv"
     path.write_text(text)
-    direct = read_mission(path, base=[0, -40, 0], drones=2, preset="t40", dose=15,
-                          drone_fields={"reserve": 30, "swap_time": 90})
+    direct = read_mission(path, MissionOptions(base=[0, -40, 0], drones=2, preset="t40", dose=15,
+                          reserve=30, swap_time=90))
     assert r.json()["mission"] == mission_to_dict(direct)
     job = plan_job(client, r.json()["id"])
     assert job["status"] == "done", job

@@ -22,10 +22,10 @@ with warnings.catch_warnings():
     from fastapi.testclient import TestClient
 
 from sprayplan import validate
+from sprayplan.errors import InputError, Option, mention
 from sprayplan.geo import GeoRef
 from sprayplan.io import plan_from_dict
 from sprayplan.web import create_app
-from sprayplan.web.app import api_words
 from sprayplan.web.store import Store
 
 from .geo_data import BASE_L93, l93_csv, survey
@@ -273,9 +273,15 @@ def test_errors_use_api_field_names_and_plain_numbers(client: TestClient) -> Non
     assert r.status_code == 422
     detail = r.json()["detail"]
     assert "base" in detail and "--" not in detail
-    assert api_words("give --flow-rate or --spray-time") == "give 'flow_rate' or 'spray_time'"
-    assert api_words("tree 3 needs np.float64(50.1300001) s, more than 40") == \
-        "tree 3 needs 50.13 s, more than 40"
+    # a geo survey's missing base: the library names the option, each adapter renders it
+    e = InputError(f"a geo survey needs the base position ({mention('base')} LAT,LON[,ALT])",
+                   file="t.csv", field=Option("base"))
+    assert str(e) == "t.csv, field 'base': a geo survey needs the base position ('base' LAT,LON[,ALT])"
+    assert e.describe(lambda n: "--" + n) == \
+        "t.csv, field '--base': a geo survey needs the base position (--base LAT,LON[,ALT])"
+    r = upload(client, l93_csv(survey()), crs="EPSG:2154", columns=L93_COLUMNS)
+    assert r.status_code == 422 and r.json()["field"] == "base", r.text
+    assert "('base' LAT,LON[,ALT])" in r.json()["detail"] and "--" not in r.json()["detail"]
 
 
 def test_docs_need_no_network(client: TestClient) -> None:

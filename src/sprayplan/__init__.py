@@ -10,6 +10,7 @@ from .demo import demo_field, demo_mission
 from .errors import InfeasibleError, InputError, PlanValidationError, SprayplanError
 from .fleet import Drone
 from .mission import Mission
+from .options import MissionOptions
 from .plan import Metrics, Plan, Route, Visit
 from .solvers import (
     DEFAULT_METHOD,
@@ -35,6 +36,7 @@ __all__ = [
     "MaxRuntime",
     "Metrics",
     "Mission",
+    "MissionOptions",
     "NoImprovement",
     "Plan",
     "PlanValidationError",

@@ -13,14 +13,11 @@ from typing import Any
 import numpy as np
 
 from . import __version__
-from .errors import InfeasibleError, InputError, PlanValidationError, SprayplanError
-from .fleet import DRONE_FIELDS, MAX_FLEET, PRESETS, Drone, parse_fleet
+from .errors import InfeasibleError, InputError, Option, PlanValidationError, SprayplanError
+from .fleet import PRESETS, parse_fleet
 from .heights import HeightModel
 from .interrupt import Interrupt
 from .io import (
-    apply_doses,
-    apply_fleet,
-    apply_motion,
     read_mission,
     read_text,
     warn_hold_rounding,
@@ -30,6 +27,7 @@ from .io import (
 from .io._values import number, point
 from .io.output_set import check_out_dir, output_set
 from .mission import Mission
+from .options import MissionOptions, apply
 from .report import mission_line, summary_dict
 from .solvers import (
     DEFAULT_METHOD,
@@ -190,7 +188,7 @@ def _height_model(args: argparse.Namespace) -> HeightModel | None:
     for k, v in given.items():
         if v < 0:
             raise InputError(f"{k.replace('_', ' ')} must be >= 0, got {v:g}",
-                             field=f"--{k.replace('_', '-')}")
+                             field=Option(k))
     return HeightModel(**given)
 
 
@@ -199,8 +197,8 @@ def _base_values(text: str) -> tuple[float, ...]:
     parts = text.replace(";", ",").split(",")
     if len(parts) not in (2, 3):
         raise InputError(f"expected two or three comma-separated numbers, got {text!r}",
-                         field="--base")
-    return tuple(number(p, file=None, row=None, field="--base") for p in parts)
+                         field=Option("base"))
+    return tuple(number(p, file=None, row=None, field=Option("base")) for p in parts)
 
 
 def add_solver_options(p: argparse.ArgumentParser, time_limit: float | None = None) -> None:
@@ -226,68 +224,39 @@ def add_solver_options(p: argparse.ArgumentParser, time_limit: float | None = No
                    help="print nothing but errors (no summary, no warnings)")
 
 
-def _check_fleet_args(args: argparse.Namespace) -> None:
-    if args.drones is not None and args.drones < 1:
-        raise InputError(f"the number of drones must be >= 1, got {args.drones}", field="--drones")
-    if args.drones is not None and args.drones > MAX_FLEET:
-        raise InputError(f"at most {MAX_FLEET} drones, got {args.drones}", field="--drones")
-    if args.speed is not None and args.speed <= 0:
-        raise InputError(f"speed must be > 0, got {args.speed:g}", field="--speed")
-    if args.spray_time is not None and args.spray_time < 0:
-        raise InputError(f"spray time must be >= 0, got {args.spray_time:g}", field="--spray-time")
-    if args.endurance is not None and args.endurance <= 0:
-        raise InputError(f"endurance must be > 0, got {args.endurance:g}", field="--endurance")
+def _check_solver_args(args: argparse.Namespace) -> None:
     if args.time_limit is not None and args.time_limit < 0:
-        raise InputError("time limit must be >= 0", field="--time-limit")
+        raise InputError("time limit must be >= 0", field=Option("time_limit"))
     if getattr(args, "iterations", None) is not None and args.iterations < 1:
-        raise InputError(f"iterations must be >= 1, got {args.iterations}", field="--iterations")
-    for name in ("reserve", "swap_time", "dose"):
-        v = getattr(args, name)
-        if v is not None and v < 0:
-            raise InputError(f"{name.replace('_', ' ')} must be >= 0, got {v:g}",
-                             field=f"--{name.replace('_', '-')}")
-    for name in ("tank", "climb_speed", "descent_speed", "flow_rate"):
-        v = getattr(args, name)
-        if v is not None and v <= 0:
-            raise InputError(f"{name.replace('_', ' ')} must be > 0, got {v:g}",
-                             field=f"--{name.replace('_', '-')}")
-    if args.fleet and args.drones is not None:
-        raise InputError("--drones and --fleet both set the fleet; give one", field="--drones")
-    if args.fleet and args.preset:
-        raise InputError("--preset and --fleet both set the fleet; give one", field="--preset")
+        raise InputError(f"iterations must be >= 1, got {args.iterations}",
+                         field=Option("iterations"))
 
 
-def _fleet_file(args: argparse.Namespace) -> tuple[Drone, ...] | None:
-    if not args.fleet:
-        return None
-    return parse_fleet(read_text(args.fleet), args.fleet)
+def _mission_options(args: argparse.Namespace, **extra: Any) -> MissionOptions:
+    """The mission flags as MissionOptions (the fleet file read; the rules are there)."""
+    fleet = parse_fleet(read_text(args.fleet), args.fleet) if args.fleet else None
+    return MissionOptions(
+        drones=args.drones, speed=args.speed, spray_time=args.spray_time,
+        endurance=args.endurance, fleet=fleet, preset=args.preset, reserve=args.reserve,
+        tank=args.tank, swap_time=args.swap_time, climb_speed=args.climb_speed,
+        descent_speed=args.descent_speed, dose=args.dose, flow_rate=args.flow_rate,
+        motion=args.motion, vehicle_params=tuple(args.vehicle_params),
+        end=getattr(args, "end", None), **extra)
 
 
-def _drone_fields(args: argparse.Namespace, with_base: bool) -> dict[str, float | None]:
-    """Drone fields the options set on every drone (speed and endurance too when the fleet
-    comes from a preset or a fleet file)."""
-    names = ["reserve", "tank", "swap_time", "climb_speed", "descent_speed"]
-    if with_base:
-        names += ["speed", "endurance"]
-    assert all(n in DRONE_FIELDS for n in names)
-    return {n: getattr(args, n) for n in names if getattr(args, n) is not None}
-
-
-def _apply_fleet_options(mission: Mission, args: argparse.Namespace) -> Mission:
-    """--preset/--fleet and the per-drone options, then --dose/--flow-rate."""
-    fleet = _fleet_file(args)
-    mission = apply_fleet(mission, fleet=fleet, preset=args.preset,
-                          drones=args.drones if args.preset else None,
-                          fields=_drone_fields(args, with_base=bool(fleet or args.preset)))
-    return mission
-
-
-def _apply_motion_options(mission: Mission, args: argparse.Namespace) -> Mission:
-    """--motion, --vehicle-params and (for the vehicle model's end phase) --end."""
-    mission = apply_motion(mission, motion=args.motion, param_files=args.vehicle_params,
-                           end=getattr(args, "end", None))
-    warn_hold_rounding(mission, str(getattr(args, "targets", "") or "mission"))
-    return mission
+def _flags(parser: argparse.ArgumentParser) -> dict[str, str]:
+    """Option name -> its flag ("spray_time" -> "--spray-time"), from every command's
+    parser: how the command line names the options that errors name."""
+    out: dict[str, str] = {}
+    stack = [parser]
+    while stack:
+        p = stack.pop()
+        for a in p._actions:
+            if isinstance(a, argparse._SubParsersAction):
+                stack.extend(a.choices.values())
+            elif a.option_strings:
+                out.setdefault(a.dest, max(a.option_strings, key=len))
+    return out
 
 
 OUTPUT_NAMES = ("plan.json", "plan.csv", "routes.png")
@@ -430,22 +399,15 @@ def _export_request(args: argparse.Namespace, mission: Mission) -> tuple[list[st
 
 
 def cmd_plan(args: argparse.Namespace) -> int:
-    _check_fleet_args(args)
+    options = _mission_options(args, base=_base_values(args.base) if args.base else None,
+                               crs=args.crs, base_crs=args.base_crs, columns=args.columns,
+                               heights=_height_model(args))
+    _check_solver_args(args)
     check_out_dir(args.out, OUTPUT_NAMES)
-    base = _base_values(args.base) if args.base else None
-    fleet = _fleet_file(args)
-    whole = bool(fleet or args.preset)  # speed/endurance then override the preset's figures
-    mission = read_mission(args.targets, base=base, drones=args.drones,
-                           speed=None if whole else args.speed,
-                           spray_time=args.spray_time,
-                           endurance=None if whole else args.endurance,
-                           crs=args.crs, base_crs=args.base_crs, columns=args.columns,
-                           heights=_height_model(args), fleet=fleet, preset=args.preset,
-                           drone_fields=_drone_fields(args, with_base=whole),
-                           dose=args.dose, flow_rate=args.flow_rate)
-    mission = _apply_motion_options(mission, args)
+    mission = read_mission(args.targets, options)
+    warn_hold_rounding(mission, str(args.targets))
     mission.check_feasible()  # an infeasible mission is reported alone
-    _warn_assumed(mission, args, whole)
+    _warn_assumed(mission, args, options.whole_fleet)
     plan_and_write(mission, args)
     return 0
 
@@ -489,17 +451,18 @@ def cmd_demo(args: argparse.Namespace) -> int:
     from .demo import demo_mission, write_sample_inputs
 
     if args.write_inputs:
-        check_out_dir(args.write_inputs, field="--write-inputs")
+        check_out_dir(args.write_inputs, field=Option("write_inputs"))
         written = write_sample_inputs(args.write_inputs)
         if not args.quiet:
             print("wrote " + ", ".join(str(p) for p in written))
         return 0
-    _check_fleet_args(args)
+    options = _mission_options(args)
+    _check_solver_args(args)
     check_out_dir(args.out, OUTPUT_NAMES)
     if args.n < 1:
-        raise InputError(f"n must be >= 1, got {args.n}", field="--n")
+        raise InputError(f"n must be >= 1, got {args.n}", field=Option("n"))
     if args.area <= 0:
-        raise InputError("area must be > 0", field="--area")
+        raise InputError("area must be > 0", field=Option("area"))
     mission = demo_mission(
         n=args.n, seed=args.field_seed, area=args.area, relief=args.relief,
         drones=3 if args.drones is None else args.drones,
@@ -508,11 +471,9 @@ def cmd_demo(args: argparse.Namespace) -> int:
         endurance=args.endurance,
     )
     if args.base:
-        mission = mission.replace(base=point(args.base, field="--base"))
-    mission = _apply_fleet_options(mission, args)
-    mission = apply_doses(mission, dose=args.dose, flow_rate=args.flow_rate,
-                          spray_given=args.spray_time is not None)
-    mission = _apply_motion_options(mission, args)
+        mission = mission.replace(base=point(args.base, field=Option("base")))
+    mission = apply(mission, options)
+    warn_hold_rounding(mission, "mission")
     mission.check_feasible()  # an infeasible mission is reported alone
     _warn_dose_without_flow(mission, args)
     plan_and_write(mission, args)
@@ -542,11 +503,11 @@ def cmd_serve(args: argparse.Namespace) -> int:
             f"({e})"
         ) from None
     if not 0 < args.port < 65536:
-        raise InputError(f"port must be 1..65535, got {args.port}", field="--port")
+        raise InputError(f"port must be 1..65535, got {args.port}", field=Option("port"))
     if args.workers is not None and args.workers < 1:
-        raise InputError(f"workers must be >= 1, got {args.workers}", field="--workers")
+        raise InputError(f"workers must be >= 1, got {args.workers}", field=Option("workers"))
     if args.max_targets is not None and args.max_targets < 1:
-        raise InputError(f"max targets must be >= 1, got {args.max_targets}", field="--max-targets")
+        raise InputError(f"max targets must be >= 1, got {args.max_targets}", field=Option("max_targets"))
     from .web.security import is_loopback, serve_token
 
     db = Path(args.db) if args.db else default_db_path()
@@ -581,9 +542,9 @@ def cmd_experiment(args: argparse.Namespace) -> int:
     from .experiments.paper_report import console_table, write_all
 
     if args.seeds < 1:
-        raise InputError(f"seeds must be >= 1, got {args.seeds}", field="--seeds")
+        raise InputError(f"seeds must be >= 1, got {args.seeds}", field=Option("seeds"))
     if args.n < 1:
-        raise InputError(f"n must be >= 1, got {args.n}", field="--n")
+        raise InputError(f"n must be >= 1, got {args.n}", field=Option("n"))
 
     def on_run(done: int, total: int, run: Any) -> None:
         if not args.quiet:
@@ -594,7 +555,7 @@ def cmd_experiment(args: argparse.Namespace) -> int:
     try:
         variants = pick_variants(args.methods.split(",")) if args.methods else VARIANTS
     except ValueError as e:
-        raise InputError(str(e), field="--methods") from None
+        raise InputError(str(e), field=Option("methods")) from None
     if args.quick:
         variants = quick_variants(variants)
     res = run_paper(seeds=args.seeds, n=args.n, jobs=args.jobs, variants=variants, on_run=on_run)
@@ -742,11 +703,11 @@ def cmd_simulate(args: argparse.Namespace) -> int:
 
     if args.campaign is not None and args.campaign < 1:
         raise InputError(f"the campaign needs N >= 1 scenarios, got {args.campaign}",
-                         field="--campaign")
+                         field=Option("campaign"))
     if args.budget is not None and not args.budget > 0:
-        raise InputError(f"budget must be > 0 seconds, got {args.budget:g}", field="--budget")
+        raise InputError(f"budget must be > 0 seconds, got {args.budget:g}", field=Option("budget"))
     if args.rounds is not None and args.rounds < 0:
-        raise InputError(f"rounds must be >= 0, got {args.rounds}", field="--rounds")
+        raise InputError(f"rounds must be >= 0, got {args.rounds}", field=Option("rounds"))
     plan = read_plan(args.plan)
     m = plan.mission.m
     events = [parse_fail(s, m) for s in args.fail]
@@ -761,7 +722,7 @@ def cmd_simulate(args: argparse.Namespace) -> int:
     if args.campaign is not None:
         if events:
             raise InputError("a campaign draws its own events: drop --fail, --battery-factor, "
-                             "--join and --scenario", field="--campaign")
+                             "--join and --scenario", field=Option("campaign"))
         budget = 0.05 if args.budget is None else args.budget
         rounds = 30 if args.rounds is None else args.rounds
 
@@ -835,6 +796,11 @@ def main(argv: Sequence[str] | None = None) -> int:
     _setup_logging()
     parser = build_parser()
     args = parser.parse_args(argv)
+    flags = _flags(parser)
+
+    def flag(name: str) -> str:
+        return flags.get(name, name)
+
     if getattr(args, "quiet", False):
         log.setLevel(logging.ERROR)
     try:
@@ -843,16 +809,16 @@ def main(argv: Sequence[str] | None = None) -> int:
     except _Interrupted:
         return 130
     except InputError as e:
-        print(f"sprayplan: error: {e}", file=sys.stderr)
+        print(f"sprayplan: error: {e.describe(flag)}", file=sys.stderr)
         return 2
     except InfeasibleError as e:
-        print(f"sprayplan: error: {e}", file=sys.stderr)
+        print(f"sprayplan: error: {e.describe(flag)}", file=sys.stderr)
         return 3
     except PlanValidationError as e:
         print(f"sprayplan: internal error: {e}", file=sys.stderr)
         return 4
     except SprayplanError as e:
-        print(f"sprayplan: error: {e}", file=sys.stderr)
+        print(f"sprayplan: error: {e.describe(flag)}", file=sys.stderr)
         return 2
     except KeyboardInterrupt:
         print("sprayplan: interrupted; nothing written", file=sys.stderr)

@@ -23,7 +23,7 @@ from pyproj import CRS, Transformer
 from pyproj.enums import TransformDirection
 from pyproj.exceptions import CRSError
 
-from .errors import InputError
+from .errors import InputError, Option, mention
 
 WGS84 = "EPSG:4326"
 # a field farther than this from its base is certainly a mistake (swapped columns, wrong CRS)
@@ -85,7 +85,7 @@ def _enu_transformer(lat: float, lon: float, alt: float) -> Transformer:
 
 
 # CRSs -------------------------------------------------------------------------------
-def parse_crs(text: str, field: str = "--crs") -> CRS:
+def parse_crs(text: str, field: str = Option("crs")) -> CRS:
     """A CRS from 'EPSG:2154', '2154', a PROJ string or WKT; InputError when PROJ does not know it."""
     raw = str(text).strip()
     if raw.isdigit():
@@ -140,10 +140,11 @@ def projected_to_latlon(
             msg += f": x and y look swapped (y={x[k]:.3f}, x={y[k]:.3f} would be inside)"
         elif abs(x[k]) <= 180 and abs(y[k]) <= 180:
             msg += (": these look like degrees (lat/lon), not metres; give lat/lon columns "
-                    "(and no --crs) for WGS84 positions")
+                    f"(and no {mention('crs')}) for WGS84 positions")
         else:
             msg += ": is this the right CRS?"
-        raise InputError(msg, file=file, row=row, field=f"{fields[0]},{fields[1]}")
+        field = fields[0] if fields[0] == fields[1] else f"{fields[0]},{fields[1]}"
+        raise InputError(msg, file=file, row=row, field=field)
     return lat, lon
 
 
@@ -165,8 +166,10 @@ def _in_area(crs: CRS, lat: np.ndarray, lon: np.ndarray, margin: float = 1.0) ->
 def check_latlon(
     lat: np.ndarray, lon: np.ndarray, *, file: str | None = None,
     rows: Sequence[int] | None = None, fields: tuple[str, str] = ("lat", "lon"),
+    swap_hint: str | None = None,
 ) -> None:
-    """InputError for the first latitude/longitude out of range; says when they look swapped."""
+    """InputError for the first latitude/longitude out of range; says when they look swapped
+    (and ``swap_hint``, what to do then: by default, swap or map the columns)."""
     lat = np.atleast_1d(np.asarray(lat, dtype=np.float64))
     lon = np.atleast_1d(np.asarray(lon, dtype=np.float64))
     bad = np.flatnonzero((np.abs(lat) > 90) | (np.abs(lon) > 180))
@@ -178,7 +181,7 @@ def check_latlon(
         msg = f"latitude {lat[k]:g} is out of range [-90, 90]"
         if abs(lon[k]) <= 90 and abs(lat[k]) <= 180:
             msg += (f": lat and lon look swapped ({fields[1]}={lon[k]:g} would be a valid "
-                    f"latitude); swap the columns or map them with --columns")
+                    f"latitude); {swap_hint or 'swap the columns or map them with ' + mention('columns')}")
         field = fields[0]
     else:
         msg = f"longitude {lon[k]:g} is out of range [-180, 180]"
@@ -221,12 +224,12 @@ def check_range(
                    and float(np.max(swapped_targets)) <= max_range)
     base_fit = swapped_base is not None and float(np.max(swapped_base)) <= max_range
     if targets_fit and base_fit:
-        msg += (": lat and lon look swapped, either in the targets or in --base (which takes "
-                "LAT,LON[,ALT]); swapped, they are within range")
+        msg += (": lat and lon look swapped, either in the targets or in " + mention("base")
+                + " (which takes LAT,LON[,ALT]); swapped, they are within range")
     elif targets_fit:
         msg += ": the targets' lat and lon look swapped (swapped, they are within range of the base)"
     elif base_fit:
-        msg += ": the base looks swapped (--base takes LAT,LON[,ALT])"
+        msg += f": the base looks swapped ({mention('base')} takes LAT,LON[,ALT])"
     else:
         msg += ": check the base and the coordinates"
     raise InputError(msg, file=file, row=row, field="lat,lon")

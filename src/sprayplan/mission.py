@@ -25,7 +25,7 @@ from typing import Any
 import numpy as np
 
 from . import motion as vehicle_motion
-from .errors import InfeasibleError, InputError
+from .errors import InfeasibleError, InputError, Option
 from .fleet import Drone
 from .geo import GeoRef
 from .heights import HeightModel, LegGeometry
@@ -477,7 +477,7 @@ class Mission:
             more = f" ({bad.size - 1} more targets also too large)" if bad.size > 1 else ""
             raise InfeasibleError(
                 f"infeasible mission: {self.label(i)} needs a {self.dose[i]:g} L dose, more than "
-                f"any drone's tank holds (largest {tank:g} L){more}")
+                f"any drone's tank holds (largest {tank:g} L){more}", field=Option("tank"))
         if not reach.all():
             bad = np.flatnonzero(~reach)
             i = int(bad[np.argmax(excess[bad])])
@@ -489,7 +489,7 @@ class Mission:
             raise InfeasibleError(
                 f"infeasible mission: {self.label(i)} at ({', '.join(f'{v:.2f}' for v in self.targets[i])}) "
                 f"needs a {rt:.1f} s round trip from the base, more than the {lim:.1f} s "
-                f"{what}{more}"
+                f"{what}{more}", field=Option("endurance")
             )
         if not serve.all():
             bad = np.flatnonzero(~serve)
@@ -498,7 +498,7 @@ class Mission:
             raise InfeasibleError(
                 f"infeasible mission: no drone can serve {self.label(i)}: the drones that can "
                 f"reach it cannot carry its {self.dose[i]:g} L dose, and those that can carry "
-                f"it cannot reach it{more}")
+                f"it cannot reach it{more}", field=Option("tank"))
 
     def duplicate_targets(self) -> list[list[int]]:
         """Groups of target indices that share one position."""

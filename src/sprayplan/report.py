@@ -1,16 +1,23 @@
-"""Plain-text summaries of plans and results."""
+"""Summaries of plans and results: text tables, and the same figures as plain data."""
 
 from __future__ import annotations
 
-from typing import TYPE_CHECKING
+from typing import Protocol
 
 import numpy as np
 
 from .mission import Mission
 from .plan import Plan
 
-if TYPE_CHECKING:
-    from .solvers.base import Result
+
+class Result(Protocol):
+    """What the summaries read of a solve result (``sprayplan.solvers.Result``)."""
+
+    plan: Plan
+    method: str
+    seed: int
+    runtime: float
+    iterations: int
 
 
 def plan_table(plan: Plan) -> str:

@@ -96,12 +96,12 @@ def _started(quiet: bool) -> Any:
 
 
 def cmd_batch(args: argparse.Namespace) -> int:
-    from ..errors import InputError
+    from ..errors import InputError, Option
     from .manifest import read_manifest
     from .runner import run
 
     if args.workers is not None and args.workers < 1:
-        raise InputError(f"workers must be >= 1, got {args.workers}", field="--workers")
+        raise InputError(f"workers must be >= 1, got {args.workers}", field=Option("workers"))
     jobs = read_manifest(args.manifest)
     out = Path(args.out)
     bar = JobBar(enabled=not (args.no_progress or args.quiet))

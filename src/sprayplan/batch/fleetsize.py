@@ -19,7 +19,7 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
-from ..errors import InputError
+from ..errors import InputError, Option
 from .manifest import PATH_OPTIONS, Job
 
 # assumption, not a manufacturer figure: a fast charger brings a spraying-drone battery back
@@ -28,7 +28,7 @@ DEFAULT_CHARGE_TIME = 600.0
 _FLEET_OPTIONS = {"drones", "preset", "fleet"}
 
 
-def parse_duration(text: str, field: str = "--deadline") -> float:
+def parse_duration(text: str, field: str = Option("deadline")) -> float:
     """Seconds from ``5400``, ``90s``, ``45min``, ``1.5h``, ``1h30m``, ``1:30`` (h:mm) or
     ``1:30:00``."""
     s = str(text).strip().lower().replace(" ", "")
@@ -321,17 +321,17 @@ def cmd_fleet_size(args: argparse.Namespace) -> int:
 
     presets = [p.strip().lower() for p in args.presets.split(",") if p.strip()]
     if not presets:
-        raise InputError("give at least one preset", field="--presets")
+        raise InputError("give at least one preset", field=Option("presets"))
     for p in presets:
         try:
             get_preset(p)
         except InputError as e:
-            raise InputError(str(e).split(": ", 1)[-1], field="--presets") from None
+            raise InputError(str(e).split(": ", 1)[-1], field=Option("presets")) from None
     if args.max_drones < 1:
-        raise InputError(f"max drones must be >= 1, got {args.max_drones}", field="--max-drones")
+        raise InputError(f"max drones must be >= 1, got {args.max_drones}", field=Option("max_drones"))
     if not args.charge_time >= 0 or not math.isfinite(args.charge_time):
-        raise InputError("charge time must be a number >= 0", field="--charge-time")
-    batteries = parse_counts(args.batteries, "--batteries")
+        raise InputError("charge time must be a number >= 0", field=Option("charge_time"))
+    batteries = parse_counts(args.batteries, Option("batteries"))
     deadline = parse_duration(args.deadline) if args.deadline else None
     prices = read_prices(args.prices) if args.prices else None
     field = str(Path(args.field).resolve())

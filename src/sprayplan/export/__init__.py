@@ -15,7 +15,7 @@ import os
 from collections.abc import Sequence
 from pathlib import Path
 
-from ..errors import InputError
+from ..errors import InputError, Option
 from ..plan import Plan
 from ..validate import validate
 from .clearance import check_clearance, sortie_violations
@@ -39,7 +39,7 @@ def parse_formats(text: str) -> list[str]:
             return list(FORMATS)
         if f not in FORMATS:
             raise InputError(f"unknown export format {f!r} (choose from {', '.join(FORMATS)})",
-                             field="--export")
+                             field=Option("export"))
         if f not in out:
             out.append(f)
     return out

@@ -28,7 +28,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ..errors import InfeasibleError, InputError
+from ..errors import InfeasibleError, InputError, Option
 from ..geo import GeoRef
 from ..plan import Plan
 from . import items as mi
@@ -159,7 +159,7 @@ def flown_legs(sm: mi.SortieMission, options: mi.ExportOptions, frame: _Frame,
     under = np.zeros(len(stops))
     if terrain.any():
         if ground is None:
-            raise InputError("the terrain frame needs a ground model", field="--frame")
+            raise InputError("the terrain frame needs a ground model", field=Option("frame"))
         under[terrain] = ground.amsl(lat[terrain], lon[terrain])
     amsl = np.array([s[2] + (alt0 if s[3] == mi.FRAME_GLOBAL_RELATIVE_ALT else 0.0)
                      for s in stops]) + under
@@ -228,7 +228,7 @@ def _ground_violations(legs: list[Leg], ground: Dem | SurveyGround, frame: _Fram
             z = ground.amsl(lla[:, 0], lla[:, 1])
         except OffTheMap as e:
             raise InputError(f"{e.message}, under leg {lg.number} (mission items "
-                             f"{lg.items[0]} -> {lg.items[1]})", file=e.file, field="--dem") from None
+                             f"{lg.items[0]} -> {lg.items[1]})", file=e.file, field=Option("dem")) from None
         gap = p[:, 2] - z
         k = int(np.argmin(gap))
         if gap[k] < margin - 1e-9:

@@ -41,7 +41,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from ..errors import InfeasibleError, InputError
+from ..errors import InfeasibleError, InputError, Option, mention
 from ..mission import Mission
 from ..plan import Plan
 from .terrain import Dem, OffTheMap
@@ -119,25 +119,25 @@ class ExportOptions:
         for name, allowed in choices.items():
             if getattr(self, name) not in allowed:
                 raise InputError(f"{name} must be one of {', '.join(allowed)}, got "
-                                 f"{getattr(self, name)!r}", field=f"--{name}")
+                                 f"{getattr(self, name)!r}", field=Option(name))
         if not 1 <= int(self.servo) <= 32:
-            raise InputError(f"servo must be 1..32, got {self.servo}", field="--servo")
+            raise InputError(f"servo must be 1..32, got {self.servo}", field=Option("servo"))
         for name in ("pwm_on", "pwm_off"):
             if not 500 <= int(getattr(self, name)) <= 2500:
                 raise InputError(f"{name} must be a PWM width in 500..2500 us, got "
-                                 f"{getattr(self, name)}", field=f"--{name.replace('_', '-')}")
+                                 f"{getattr(self, name)}", field=Option(name))
         for name in ("takeoff_clearance", "crown_radius", "crown_margin"):
             v = getattr(self, name)
             if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v) \
                     or v < 0:
                 raise InputError(f"{name.replace('_', ' ')} must be a finite number >= 0, got {v!r}",
-                                 field=f"--{name.replace('_', '-')}")
+                                 field=Option(name))
             object.__setattr__(self, name, float(v))
         if self.max_items is not None and (isinstance(self.max_items, bool)
                                            or int(self.max_items) != self.max_items
                                            or self.max_items < 3):
             raise InputError(f"max items must be a whole number >= 3, got {self.max_items!r}",
-                             field="--max-items")
+                             field=Option("max_items"))
 
     @property
     def capacity(self) -> int:
@@ -185,12 +185,12 @@ def check_exportable(plan: Plan, options: ExportOptions) -> None:
                          "(missions read from geo surveys have one)")
     if options.frame == "terrain" and m.heights.ground is None and options.dem is None:
         raise InputError("the terrain altitude frame needs the ground altitude under each tree "
-                         "(ground_alt and height columns) or a terrain model (--dem); use "
-                         "--frame relative or amsl", field="--frame")
+                         f"(ground_alt and height columns) or a terrain model ({mention('dem')}); use "
+                         f"{mention('frame')} relative or amsl", field=Option("frame"))
     if options.crown_margin > m.heights.spray_height:
         raise InputError(f"the crown margin ({options.crown_margin:g} m) cannot exceed the spray "
                          f"height ({m.heights.spray_height:g} m): every spray point would be too "
-                         "close to its own crown", field="--crown-margin")
+                         "close to its own crown", field=Option("crown_margin"))
     r = m.heights.crown_radius
     if r is not None and r.shape != (m.n,):
         raise InputError(f"crown_radius must have one radius per target ({m.n})",
@@ -214,14 +214,14 @@ def check_dem(mission: Mission, dem: Dem) -> None:
         ground = dem.amsl(crowns[:, 0], crowns[:, 1])
     except OffTheMap as e:
         raise InputError(f"{e.message}: it must cover every tree and the base", file=dem.file,
-                         field="--dem") from None
+                         field=Option("dem")) from None
     above = np.flatnonzero(ground > crowns[:, 2])
     if above.size:
         k = int(above[0])
         raise InputError(f"the ground ({ground[k]:.2f} m) lies above the crown top "
                          f"({crowns[k, 2]:.2f} m) of tree {mission.ids[k]}: the DEM and the "
                          "survey disagree (check their vertical datums)", file=dem.file,
-                         field="--dem")
+                         field=Option("dem"))
     base = float(dem.amsl(np.array([geo.lat]), np.array([geo.lon]))[0])
     if base > geo.alt + 1.0:
         log.warning("the DEM puts the ground at the base %.2f m above the base altitude %.2f m",
@@ -377,10 +377,10 @@ def check_capacity(missions: list[SortieMission], options: ExportOptions) -> Non
     per_tree = count / max(len(worst.targets), 1)
     fits = max(int((cap - home - 8) / per_tree), 1)
     where = ("ArduCopter stores on a board with 16 KB of mission storage such as a Pixhawk; "
-             "with BRD_SD_MISSION on an SD card give --max-items"
+             "with BRD_SD_MISSION on an SD card give " + mention("max_items")
              if options.firmware == "ardupilot" and options.max_items is None else
              "PX4 stores (dataman, NuttX boards)" if options.max_items is None else
-             "--max-items allows")
+             mention("max_items") + " allows")
     raise InfeasibleError(
         f"{len(over)} sortie(s) too long for the vehicle's mission memory: {worst.name} has "
         f"{count} mission items{' (with home)' if home else ''}, more than the {cap} that {where}. "

@@ -21,7 +21,7 @@ from pyproj import CRS, Transformer
 from scipy.interpolate import LinearNDInterpolator, NearestNDInterpolator
 from scipy.spatial import Delaunay, QhullError
 
-from ..errors import InputError
+from ..errors import InputError, Option, mention
 from ..geo import WGS84
 
 
@@ -86,14 +86,15 @@ def read_dem(path: str | os.PathLike[str]) -> Dem:
     try:
         import rasterio
     except ImportError:  # pragma: no cover - the geo extra is part of dev
-        raise InputError("--dem needs rasterio: pip install 'sprayplan[geo]'", file=file) from None
+        raise InputError(f"{mention('dem')} needs rasterio: pip install 'sprayplan[geo]'",
+                         file=file) from None
     if not Path(file).is_file():
-        raise InputError("no such file", file=file, field="--dem")
+        raise InputError("no such file", file=file, field=Option("dem"))
     try:
         with rasterio.open(file) as src:
             if src.crs is None:
                 raise InputError("the DEM has no CRS (a GeoTIFF with its georeferencing is needed)",
-                                 file=file, field="--dem")
+                                 file=file, field=Option("dem"))
             band = src.read(1, masked=True).astype(np.float64)
             z = np.ma.filled(band, np.nan)
             t = src.transform
@@ -101,9 +102,9 @@ def read_dem(path: str | os.PathLike[str]) -> Dem:
     except InputError:
         raise
     except Exception as e:  # rasterio raises its own RasterioIOError and friends
-        raise InputError(f"cannot read the DEM: {e}", file=file, field="--dem") from None
+        raise InputError(f"cannot read the DEM: {e}", file=file, field=Option("dem")) from None
     if z.size == 0 or not np.any(np.isfinite(z)):
-        raise InputError("the DEM holds no altitudes", file=file, field="--dem")
+        raise InputError("the DEM holds no altitudes", file=file, field=Option("dem"))
     return Dem(z=z, transform=(t.a, t.b, t.c, t.d, t.e, t.f), crs=crs, file=file)
 
 

@@ -28,7 +28,7 @@ from dataclasses import dataclass
 import numpy as np
 from pyproj import CRS
 
-from ..errors import InputError
+from ..errors import InputError, Option, mention
 from ..fleet import Drone
 from ..geo import (
     WGS84,
@@ -44,6 +44,7 @@ from ..mission import Mission
 from ._values import number
 
 log = logging.getLogger("sprayplan")
+BASE = Option("base")
 
 FIELDS = ("id", "lat", "lon", "x", "y", "alt", "ground_alt", "height", "spray_time", "dose",
           "crs", "crown_radius", "crown_diameter")
@@ -73,7 +74,7 @@ class GeoTable:
     dose: np.ndarray | None = None  # (n,) litres, NaN where not given
 
 
-def parse_columns(text: str, field: str = "--columns") -> dict[str, str]:
+def parse_columns(text: str, field: str = Option("columns")) -> dict[str, str]:
     """'x=x_l93,y=y_l93,ground_alt=ground_z_m' to {"x": "x_l93", ...}."""
     out: dict[str, str] = {}
     for part in (p.strip() for p in text.split(",")):
@@ -149,7 +150,7 @@ def parse_geo_csv(text: str, file: str | None = None, *, crs: CRS | None = None,
 def build_table(
     records: Sequence[Mapping[str, object]], lines: Sequence[int], names: Mapping[str, str],
     file: str | None, crs: CRS | None, *, where: str = "row", head_row: int | None = None,
-    file_crs: CRS | None = None,
+    file_crs: CRS | None = None, swap_hint: str | None = None,
 ) -> GeoTable:
     """Records (canonical field -> raw value) to a GeoTable; shared by the CSV and GeoJSON readers.
 
@@ -177,18 +178,18 @@ def build_table(
         raise InputError(
             f"mixed CRSs: the file has both lat/lon ({', '.join(names[k] for k in sorted(geographic))}) "
             f"and x/y ({', '.join(names[k] for k in sorted(projected))}) columns; keep one pair or "
-            "choose with --columns", file=file, row=head_row)
+            f"choose with {mention('columns')}", file=file, row=head_row)
     pair = ("lat", "lon") if geographic else ("x", "y")
     for key in pair:
         if key not in has:
             other = pair[1] if key == pair[0] else pair[0]
-            hint = (" (or x and y with --crs)" if pair[0] == "lat" else "")
+            hint = (f" (or x and y with {mention('crs')})" if pair[0] == "lat" else "")
             raise InputError(f"missing column '{key}' next to '{names.get(other, other)}'{hint}",
                              file=file, row=head_row, field=key)
     # the CRS: --crs, the file's own, and a per-row crs column must all agree
     declared: list[tuple[str, CRS]] = []
     if crs is not None:
-        declared.append(("--crs", crs))
+        declared.append((mention("crs"), crs))
     if file_crs is not None:
         declared.append(("the file", file_crs))
     if "crs" in has:
@@ -228,7 +229,7 @@ def build_table(
         lon = np.array([num(k, "lon") for k in range(n)])
         try:
             check_latlon(lat, lon, file=file, rows=lines if where == "row" else None,
-                         fields=(names["lat"], names["lon"]))
+                         fields=(names["lat"], names["lon"]), swap_hint=swap_hint)
         except InputError as e:
             if where != "row":
                 k = int(np.flatnonzero((np.abs(lat) > 90) | (np.abs(lon) > 180))[0])
@@ -242,8 +243,8 @@ def build_table(
     else:
         if src is None:
             raise InputError(
-                f"x/y columns ({names['x']}, {names['y']}) need their CRS: give --crs "
-                "(for example --crs EPSG:2154)", file=file, row=head_row, field="crs")
+                f"x/y columns ({names['x']}, {names['y']}) need their CRS: give {mention('crs')} "
+                f"(for example {mention('crs')} EPSG:2154)", file=file, row=head_row, field="crs")
         x = np.array([num(k, "x") for k in range(n)])
         y = np.array([num(k, "y") for k in range(n)])
         try:
@@ -283,7 +284,8 @@ def build_table(
                if missing else "no altitude")
         raise InputError(
             f"{msg}: give the crown-top altitude as alt (m AMSL), or ground_alt and height; "
-            "map differently named columns with --columns, e.g. --columns alt=z",
+            f"map differently named columns with {mention('columns')}, e.g. "
+            f"{mention('columns')} alt=z",
             file=file, row=head_row, field=missing or "alt")
     ids: list[str] = []
     for k, rec in enumerate(records):
@@ -334,18 +336,18 @@ def resolve_base(table: GeoTable, base: Sequence[float], base_crs: CRS | None = 
     """
     vals = [float(v) for v in base]
     if len(vals) not in (2, 3):
-        raise InputError("expected LAT,LON[,ALT] (or X,Y[,Z] in the survey's CRS)", field="--base")
+        raise InputError("expected LAT,LON[,ALT] (or X,Y[,Z] in the survey's CRS)", field=BASE)
     a, b = vals[0], vals[1]
     if base_crs is None:
         latlon_ok = abs(a) <= 90 and abs(b) <= 180
         base_crs = CRS.from_user_input(WGS84) if latlon_ok or table.crs.is_geographic else table.crs
     if base_crs.is_geographic:
-        check_latlon(np.array([a]), np.array([b]), fields=("--base", "--base"))
+        check_latlon(np.array([a]), np.array([b]), fields=(BASE, BASE))
         lat, lon = (a, b) if base_crs.equals(CRS.from_user_input(WGS84)) else (
             float(v[0]) for v in projected_to_latlon(np.array([b]), np.array([a]), base_crs,
-                                                     fields=("--base", "--base")))
+                                                     fields=(BASE, BASE)))
     else:
-        la, lo = projected_to_latlon(np.array([a]), np.array([b]), base_crs, fields=("--base", "--base"))
+        la, lo = projected_to_latlon(np.array([a]), np.array([b]), base_crs, fields=(BASE, BASE))
         lat, lon = float(la[0]), float(lo[0])
         log.info("base read as x=%.3f, y=%.3f in %s (lat %.7f, lon %.7f)", a, b, crs_label(base_crs),
                  lat, lon)
@@ -359,10 +361,11 @@ def resolve_base(table: GeoTable, base: Sequence[float], base_crs: CRS | None = 
         k = int(np.argmin(haversine_m(table.lat, table.lon, lat, lon)))
         alt = float(table.ground[k])
         log.warning("no base altitude given; using %.2f m, the ground altitude of the nearest "
-                    "tree (id %s); give --base LAT,LON,ALT to set it", alt, table.ids[k])
+                    "tree (id %s); give the base as LAT,LON,ALT to set it", alt, table.ids[k])
     else:
-        raise InputError("the base altitude is needed (--base LAT,LON,ALT, metres AMSL): the "
-                         "survey gives crown-top altitudes but no ground altitudes", field="--base")
+        raise InputError(f"the base altitude is needed ({mention('base')} LAT,LON,ALT, metres "
+                         "AMSL): the survey gives crown-top altitudes but no ground altitudes",
+                         field=BASE)
     return lat, lon, alt
 
 

@@ -49,7 +49,12 @@ def is_geojson(d: Any) -> bool:
 def parse_geojson_targets(text: str, file: str | None = None, *, crs: CRS | None = None,
                           columns: Mapping[str, str] | None = None) -> GeoTable:
     """Point features to a GeoTable; errors name the feature (0-based) and property."""
-    d = parse_json(text, file)
+    return geojson_targets(parse_json(text, file), file, crs=crs, columns=columns)
+
+
+def geojson_targets(d: Any, file: str | None = None, *, crs: CRS | None = None,
+                    columns: Mapping[str, str] | None = None) -> GeoTable:
+    """:func:`parse_geojson_targets` on the parsed JSON ``d``."""
     if not is_geojson(d):
         raise InputError("expected a GeoJSON FeatureCollection (or Feature) of Point features",
                          file=file, field="type")
@@ -115,11 +120,5 @@ def parse_geojson_targets(text: str, file: str | None = None, *, crs: CRS | None
         if names.get("alt") == "coordinates[2]":
             c["alt"] = rec["__z"]
         canon.append(c)
-    try:
-        return build_table(canon, numbers, names, file, crs, where="feature", file_crs=file_crs)
-    except InputError as e:
-        if "lat and lon look swapped" in e.message:
-            raise InputError(e.message.replace("swap the columns or map them with --columns",
-                                               "GeoJSON positions are [lon, lat]"),
-                             file=file, field=e.field) from None
-        raise
+    return build_table(canon, numbers, names, file, crs, where="feature", file_crs=file_crs,
+                       swap_hint="GeoJSON positions are [lon, lat]")

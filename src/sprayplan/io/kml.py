@@ -17,7 +17,7 @@ from typing import Any
 
 from pyproj import CRS
 
-from ..errors import InputError
+from ..errors import InputError, Option, mention
 from ..geo import WGS84, crs_label
 from .geo_targets import GeoTable, build_table, resolve_names
 
@@ -46,8 +46,9 @@ def parse_kml_targets(text: str, file: str | None = None, *, crs: CRS | None = N
                       columns: Mapping[str, str] | None = None) -> GeoTable:
     """Point placemarks to a GeoTable; errors name the placemark (0-based, document order)."""
     if crs is not None and not crs.equals(CRS.from_user_input(WGS84)):
-        raise InputError(f"mixed CRSs: KML coordinates are always WGS84 lon/lat, but --crs says "
-                         f"{crs_label(crs)}; drop --crs", file=file, field="--crs")
+        raise InputError(f"mixed CRSs: KML coordinates are always WGS84 lon/lat, but "
+                         f"{mention('crs')} says {crs_label(crs)}; drop {mention('crs')}",
+                         file=file, field=Option("crs"))
     try:
         root = ET.fromstring(text)
     except ET.ParseError as e:
@@ -110,11 +111,5 @@ def parse_kml_targets(text: str, file: str | None = None, *, crs: CRS | None = N
         if names.get("alt", "").startswith("coordinates"):
             c["alt"] = rec["__alt"]
         canon.append(c)
-    try:
-        return build_table(canon, numbers, names, file, None, where="placemark")
-    except InputError as e:
-        if "lat and lon look swapped" in e.message:
-            raise InputError(e.message.replace("swap the columns or map them with --columns",
-                                               "KML coordinates are lon,lat"),
-                             file=file, field=e.field) from None
-        raise
+    return build_table(canon, numbers, names, file, None, where="placemark",
+                       swap_hint="KML coordinates are lon,lat")

@@ -15,7 +15,7 @@ import uuid
 from collections.abc import Iterable, Iterator
 from pathlib import Path
 
-from ..errors import InputError
+from ..errors import InputError, Option
 
 
 def _existing_parent(path: Path) -> Path:
@@ -26,7 +26,7 @@ def _existing_parent(path: Path) -> Path:
 
 
 def check_out_dir(out: str | os.PathLike[str], names: Iterable[str] = (),
-                  field: str = "--out") -> Path:
+                  field: str = Option("out")) -> Path:
     """Raise InputError (one line) unless ``out`` can receive the files ``names``: it is a
     folder or can be made one, it is writable, and no ``out/name`` is a folder."""
     path = Path(out)
@@ -72,7 +72,7 @@ def output_set(out: str | os.PathLike[str]) -> Iterator[Path]:
         for name in names:
             if (target / name).is_dir():
                 raise InputError(f"{target / name} is a folder; the output file {name} "
-                                 "cannot replace it", field="--out")
+                                 "cannot replace it", field=Option("out"))
         for name in names:
             os.replace(tmp / name, target / name)
     finally:

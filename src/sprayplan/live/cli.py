@@ -9,7 +9,7 @@ import threading
 from pathlib import Path
 from typing import Any
 
-from ..errors import InputError
+from ..errors import InputError, Option
 
 
 def _vehicle(text: str) -> tuple[int, str]:
@@ -115,15 +115,15 @@ def cmd_fly(args: argparse.Namespace) -> int:
     bad = sorted(k for k in vehicles if k > m.m)
     if bad:
         raise InputError(f"drone {bad[0]} does not exist: the plan has {m.m} drones",
-                         field="--vehicle")
+                         field=Option("vehicle"))
     missing = [k for k in range(1, m.m + 1) if k not in vehicles]
     if missing:
         raise InputError(f"no connection for drone(s) {', '.join(map(str, missing))}: give "
-                         "--vehicle K=CONNECTION for each", field="--vehicle")
+                         "--vehicle K=CONNECTION for each", field=Option("vehicle"))
     for name in ("link_timeout", "home_tolerance", "time_scale", "budget"):
         if not getattr(args, name) > 0:
             raise InputError(f"{name.replace('_', ' ')} must be > 0",
-                             field="--" + name.replace("_", "-"))
+                             field=Option(name))
     export = ExportOptions(frame=args.frame, sprayer=args.sprayer, servo=args.servo,
                            pwm_on=args.pwm_on, pwm_off=args.pwm_off,
                            takeoff_clearance=args.takeoff_clearance,
@@ -140,7 +140,7 @@ def cmd_fly(args: argparse.Namespace) -> int:
         mc = MissionControl(plan, {k - 1: a for k, a in vehicles.items()}, export=export,
                             options=opts, clock=ScaledClock(args.time_scale), confirm=confirm)
     except LinkError as e:
-        raise InputError(str(e), field="--vehicle") from None
+        raise InputError(str(e), field=Option("vehicle")) from None
     if args.auto:
         threading.Thread(target=_stdin_commands, args=(mc.commands,), daemon=True).start()
         print("type 'fail K' and Enter to take drone K out", file=sys.stderr)

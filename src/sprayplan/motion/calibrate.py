@@ -16,7 +16,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from ..errors import InputError
+from ..errors import InputError, Option
 from .estimate import Estimate, estimate
 from .logs import FlightLog
 from .params import PARAM_NAMES, VehicleParams, params_from_values
@@ -130,7 +130,7 @@ def calibrate(flights: Sequence[FlightLog], base: VehicleParams | None = None,
     names = list(fit) if fit is not None else identifiable(units, flights, [e for *_, e in per_log])
     for n in names:
         if n not in FITTABLE:
-            raise InputError(f"cannot fit {n!r}; choose from {', '.join(FITTABLE)}", field="--fit")
+            raise InputError(f"cannot fit {n!r}; choose from {', '.join(FITTABLE)}", field=Option("fit"))
     if "SPRAYPLAN_TKOFF_SPEED" in names and base.SPRAYPLAN_TKOFF_SPEED == 0:
         base = base.replace(SPRAYPLAN_TKOFF_SPEED=base.WPNAV_SPEED_UP)
         per_log = [(f, p.replace(SPRAYPLAN_TKOFF_SPEED=p.WPNAV_SPEED_UP), us, e) for f, p, us, e in per_log]

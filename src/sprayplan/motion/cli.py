@@ -5,7 +5,7 @@ from __future__ import annotations
 import argparse
 import json
 
-from ..errors import InputError
+from ..errors import InputError, Option
 from .params import VehicleParams, format_params, read_vehicle_params, write_vehicle_params
 
 
@@ -90,7 +90,7 @@ def cmd_calibrate(args: argparse.Namespace) -> int:
     if args.fit is not None:
         fit = [n.strip().upper() for n in args.fit.split(",") if n.strip()]
         if not fit:
-            raise InputError("give at least one parameter name", field="--fit")
+            raise InputError("give at least one parameter name", field=Option("fit"))
     flights = [read_log(p) for p in args.logs]
     cal = calibrate(flights, base, fit)
     names = {f.path: f"log{k + 1}" for k, f in enumerate(flights)}

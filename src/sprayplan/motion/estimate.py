@@ -15,7 +15,7 @@ from dataclasses import asdict, dataclass, field
 
 import numpy as np
 
-from ..errors import InputError
+from ..errors import InputError, Option
 from . import missions as mc
 from .model import end_time, flown_hold, limits, stop_delay, takeoff_time
 from .params import VehicleParams
@@ -109,7 +109,7 @@ def estimate(mf: mc.MissionFile, params: VehicleParams | None = None, *, end: st
     at the last item, where ArduCopter hovers); "rtl" or "land" replace the mission's end with one.
     """
     if end not in ("auto", "rtl", "land"):
-        raise InputError(f"must be auto, rtl or land, got {end!r}", field="--end")
+        raise InputError(f"must be auto, rtl or land, got {end!r}", field=Option("end"))
     base = params if params is not None else VehicleParams()
     p = base
     speed = p.WPNAV_SPEED

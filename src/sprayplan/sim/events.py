@@ -23,7 +23,7 @@ from typing import Any
 
 import numpy as np
 
-from ..errors import InputError
+from ..errors import InputError, Option
 
 KINDS = ("fail", "battery", "join")
 SCENARIO_FORMAT = "sprayplan.scenario/1"
@@ -69,28 +69,28 @@ def _drone(text: str, m: int, field: str) -> int:
 def parse_fail(spec: str, m: int) -> Event:
     """``DRONE@SECONDS``, e.g. ``1@120``."""
     if spec.count("@") != 1:
-        raise InputError(f"expected DRONE@SECONDS, e.g. 1@120, got {spec!r}", field="--fail")
+        raise InputError(f"expected DRONE@SECONDS, e.g. 1@120, got {spec!r}", field=Option("fail"))
     a, b = spec.split("@")
-    t = _number(b, "time", "--fail")
+    t = _number(b, "time", Option("fail"))
     if t < 0:
-        raise InputError(f"time must be >= 0, got {t:g}", field="--fail")
-    return Event(t, "fail", _drone(a, m, "--fail"))
+        raise InputError(f"time must be >= 0, got {t:g}", field=Option("fail"))
+    return Event(t, "fail", _drone(a, m, Option("fail")))
 
 
 def parse_battery(spec: str, m: int) -> Event:
     """``DRONE=FACTOR`` (from the start) or ``DRONE=FACTOR@SECONDS``, e.g. ``1=1.5@60``."""
     if spec.count("=") != 1:
         raise InputError(f"expected DRONE=FACTOR[@SECONDS], e.g. 1=1.5@60, got {spec!r}",
-                         field="--battery-factor")
+                         field=Option("battery_factor"))
     a, rest = spec.split("=")
     f_text, _, t_text = rest.partition("@")
-    factor = _number(f_text, "factor", "--battery-factor")
+    factor = _number(f_text, "factor", Option("battery_factor"))
     if factor <= 0:
-        raise InputError(f"factor must be > 0, got {factor:g}", field="--battery-factor")
-    t = _number(t_text, "time", "--battery-factor") if t_text else 0.0
+        raise InputError(f"factor must be > 0, got {factor:g}", field=Option("battery_factor"))
+    t = _number(t_text, "time", Option("battery_factor")) if t_text else 0.0
     if t < 0:
-        raise InputError(f"time must be >= 0, got {t:g}", field="--battery-factor")
-    return Event(t, "battery", _drone(a, m, "--battery-factor"), factor)
+        raise InputError(f"time must be >= 0, got {t:g}", field=Option("battery_factor"))
+    return Event(t, "battery", _drone(a, m, Option("battery_factor")), factor)
 
 
 def event_from_dict(d: Any, m: int, *, file: str | None, where: str) -> Event:

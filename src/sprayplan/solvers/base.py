@@ -8,6 +8,7 @@ from typing import Protocol
 
 from ..errors import InfeasibleError
 from ..plan import Plan
+from ..report import summary_table
 from ..stop import Deadline, FirstOf, MaxIterations, MaxRuntime, NoImprovement, Stop
 
 __all__ = ["Deadline", "FirstOf", "MaxIterations", "MaxRuntime", "NoImprovement",
@@ -64,6 +65,4 @@ class Result:
         return self.plan.lower_bound
 
     def summary(self) -> str:
-        from ..report import summary_table
-
         return summary_table(self)

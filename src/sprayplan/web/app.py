@@ -8,12 +8,10 @@ everything is kept in SQLite (store.py).
 from __future__ import annotations
 
 import asyncio
-import dataclasses
 import json
 import logging
 import os
 import re
-import tempfile
 from collections.abc import AsyncIterator
 from contextlib import asynccontextmanager
 from importlib import resources
@@ -36,8 +34,6 @@ from ..errors import InfeasibleError, InputError, SprayplanError
 from ..fleet import PRESETS, fleet_from_dict
 from ..io import (
     TARGET_FORMATS,
-    apply_doses,
-    apply_fleet,
     mission_from_dict,
     mission_to_dict,
     plan_from_dict,
@@ -46,6 +42,7 @@ from ..io import (
 from ..io._values import point
 from ..io.mission_json import check_counts, parse_json
 from ..mission import Mission
+from ..options import DRONE_OPTIONS, MissionOptions, apply, apply_fleet, refit
 from ..plan import Plan
 from ..solvers import DEFAULT_METHOD, METHODS
 from ..structured import load_data
@@ -204,10 +201,6 @@ def _errors(*codes: int) -> dict[int | str, dict[str, Any]]:
     return {c: {"model": ErrorBody, "description": what[c]} for c in codes}
 
 
-# the per-drone fields a request may set (besides the preset)
-SET_ON_DRONES = ("reserve", "tank", "swap_time", "climb_speed", "descent_speed")
-
-
 # errors ---------------------------------------------------------------------------------
 def _error(status: int, detail: str, field: str | None = None, **extra: Any) -> JSONResponse:
     return JSONResponse({"detail": detail, "field": field, **extra}, status_code=status)
@@ -303,17 +296,11 @@ def create_app(
 
     @app.exception_handler(InputError)
     async def _input(request: Request, exc: InputError) -> JSONResponse:
-        # the library names some fields as CLI options (--dose); the API's are dose etc.
-        field = exc.field
-        if field and field.startswith("--"):
-            field = field[2:].replace("-", "_")
-            exc = InputError(exc.message, file=exc.file, row=exc.row, field=field)
-        return _error(422, api_words(str(exc)), field)
+        return _error(422, str(exc), exc.field)
 
     @app.exception_handler(InfeasibleError)
     async def _infeasible(request: Request, exc: InfeasibleError) -> JSONResponse:
-        # the limit that bites: the tank (a dose too large) or the battery (out of range)
-        return _error(422, api_words(str(exc)), "tank" if " dose, " in str(exc) else "endurance")
+        return _error(422, str(exc), exc.field)
 
     @app.exception_handler(ApiError)
     async def _api(request: Request, exc: ApiError) -> JSONResponse:
@@ -396,24 +383,17 @@ def create_app(
         if len(data) > lim.max_upload_bytes:
             raise ApiError(413, f"file too large (the limit is {lim.max_upload_bytes} bytes)", "file")
         filename = file.filename or "upload"
-        base_xyz = point(base, field="base") if base and base.strip() else None
         if drones is not None and drones > lim.max_drones:
             raise ApiError(422, f"field 'drones': at most {lim.max_drones} drones", "drones")
-        preset = preset.strip() if preset and preset.strip() else None
-        # as the CLI: with a preset, speed and endurance override the preset's figures
-        fields = {"reserve": reserve, "tank": tank, "swap_time": swap_time,
-                  "climb_speed": climb_speed, "descent_speed": descent_speed}
-        if preset:
-            fields |= {"speed": speed, "endurance": endurance}
-        mission = await run_in_threadpool(
-            _read_upload, filename, data, lim, base=base_xyz, drones=drones,
-            speed=None if preset else speed, spray_time=spray_time,
-            endurance=None if preset else endurance,
+        options = MissionOptions(
+            base=point(base, field="base") if base and base.strip() else None,
+            drones=drones, speed=speed, spray_time=spray_time, endurance=endurance,
+            preset=preset.strip() if preset and preset.strip() else None, tank=tank,
+            reserve=reserve, swap_time=swap_time, climb_speed=climb_speed,
+            descent_speed=descent_speed, dose=dose, flow_rate=flow_rate,
             crs=crs.strip() if crs and crs.strip() else None,
-            columns=columns.strip() if columns and columns.strip() else None,
-            preset=preset, drone_fields={k: v for k, v in fields.items() if v is not None},
-            dose=dose, flow_rate=flow_rate,
-        )
+            columns=columns.strip() if columns and columns.strip() else None)
+        mission = await run_in_threadpool(_read_upload, filename, data, lim, options)
         return _store_mission(mission, f"upload:{Path(filename).name}", name)
 
     @api.post("/missions/demo", status_code=201, tags=["missions"])
@@ -425,12 +405,7 @@ def create_app(
             raise ApiError(422, f"field 'drones': at most {lim.max_drones} drones", "drones")
         mission = demo_mission(n=req.n, seed=req.field_seed, drones=req.drones, speed=req.speed,
                                spray_time=req.spray_time, endurance=req.endurance)
-        given = set(req.model_fields_set)
-        if req.preset:  # the preset's speed and endurance unless given
-            given -= {"drones"}
-        else:
-            given -= {"drones", "speed", "endurance", "spray_time"}
-        mission = _refit(mission, req, given, spray_given="spray_time" in req.model_fields_set)
+        mission = apply(mission, _options(req, drones=req.drones))
         return _store_mission(mission, "demo")
 
     @api.get("/missions", tags=["missions"])
@@ -481,7 +456,10 @@ def create_app(
         """Plan a mission in the background; follow it with GET /api/jobs/{id} or its events."""
         row = _mission(req.mission_id)
         method, tl = _solver_options(req)
-        mission = _apply_fleet(mission_from_dict(row.body), req, lim)
+        if req.drones is not None and req.drones > lim.max_drones:
+            raise ApiError(422, f"field 'drones': at most {lim.max_drones} drones", "drones")
+        mission = refit(mission_from_dict(row.body), _options(req, drones=req.drones))
+        _check_size(mission, lim)
         lim.check_values(mission)
         mission.check_feasible()
         request = req.model_dump(exclude_unset=True) | {"method": method, "time_limit": tl}
@@ -626,8 +604,8 @@ def create_app(
 
 
 # helpers --------------------------------------------------------------------------------
-def _read_upload(filename: str, data: bytes, lim: Limits, **options: Any) -> Mission:
-    """Read an upload with the library's own readers (by extension), errors named by the
+def _read_upload(filename: str, data: bytes, lim: Limits, options: MissionOptions) -> Mission:
+    """Read an upload with the library's own readers (by suffix), errors named by the
     upload's file name; a mission or plan JSON's counts are checked first."""
     ext = Path(filename).suffix.lower()
     if ext not in TARGET_FORMATS:
@@ -641,21 +619,16 @@ def _read_upload(filename: str, data: bytes, lim: Limits, **options: Any) -> Mis
         if lines > lim.max_targets + 1:
             raise InputError(f"{lines - 1} rows, the limit is {lim.max_targets} targets",
                              file=filename, field="targets")
+    try:
+        text = data.decode("utf-8-sig")
+    except UnicodeDecodeError as e:
+        raise InputError(f"cannot read: {e}", file=filename) from None
     if ext == ".json":
-        d = parse_json(data.decode("utf-8", errors="replace"), filename)
+        d = parse_json(text, filename)
         inner = isinstance(d, dict) and str(d.get("format", "")).startswith("sprayplan.plan")
         check_counts(d.get("mission") if inner else d, filename, "mission." if inner else "",
                      max_drones=lim.max_drones, max_targets=lim.max_targets)
-    safe = re.sub(r"[^A-Za-z0-9._-]", "_", Path(filename).name)[:100]
-    with tempfile.TemporaryDirectory(prefix="sprayplan-upload-") as tmp:
-        path = Path(tmp) / safe
-        path.write_bytes(data)
-        try:
-            return read_mission(path, **options)
-        except InputError as e:
-            if e.file is None or e.file == str(path):
-                raise InputError(e.message, file=filename, row=e.row, field=e.field) from None
-            raise
+    return read_mission(filename, options, text=text)
 
 
 def _check_size(mission: Mission, lim: Limits) -> None:
@@ -667,37 +640,16 @@ def _check_size(mission: Mission, lim: Limits) -> None:
                        "drones")
 
 
-def _apply_fleet(mission: Mission, o: FleetOverrides, lim: Limits) -> Mission:
-    """The stored mission with a job's overrides: only the fields given change, each drone
-    keeps its other figures (a new drone count copies the first drone)."""
-    given = set(o.model_fields_set)
-    if "spray_time" in given and o.spray_time is not None:
-        mission = mission.replace(spray_time=np.full(mission.n, float(o.spray_time)))
-    if o.drones is not None and o.drones > lim.max_drones:
-        raise ApiError(422, f"field 'drones': at most {lim.max_drones} drones", "drones")
-    if o.drones is not None and o.drones != mission.m and not o.preset:
-        mission = mission.replace(drones=tuple(mission.drones[0] for _ in range(o.drones)))
-    out = _refit(mission, o, given - {"spray_time"}, spray_given="spray_time" in given)
-    _check_size(out, lim)
-    return out
-
-
-def _refit(mission: Mission, o: DroneFields, given: set[str], *, spray_given: bool) -> Mission:
-    """``apply_fleet`` (preset, per-drone fields in ``given``) then ``apply_doses`` (dose,
-    flow rate) from the library; a field given as null (unlimited tank or endurance, no
-    vertical speed) is cleared on every drone."""
-    names = [*SET_ON_DRONES, "speed", "endurance"]
-    fields = {k: getattr(o, k) for k in names if k in given and hasattr(o, k)}
+def _options(o: DroneFields, **fields: Any) -> MissionOptions:
+    """A request's fleet fields as MissionOptions: only the fields given; a drone figure
+    given as null (no tank, no endurance limit, no vertical speed) is cleared."""
+    given = o.model_fields_set
+    names = [*DRONE_OPTIONS, "speed", "endurance", "spray_time", "dose", "flow_rate"]
+    values = {k: getattr(o, k) for k in names if k in given and hasattr(o, k)}
+    unlimited = {k for k, v in values.items() if v is None and k in (*DRONE_OPTIONS, "endurance")}
     preset = o.preset.strip() if o.preset and o.preset.strip() else None
-    drones = getattr(o, "drones", None) if preset else None
-    mission = apply_fleet(mission, preset=preset, drones=drones, fields=fields)
-    cleared = {k: None for k, v in fields.items() if v is None and k != "speed"}
-    if cleared:
-        mission = mission.replace(drones=tuple(dataclasses.replace(d, **cleared)  # type: ignore[arg-type]
-                                               for d in mission.drones))
-    if given & {"dose", "flow_rate"}:
-        mission = apply_doses(mission, dose=o.dose, flow_rate=o.flow_rate, spray_given=spray_given)
-    return mission
+    return MissionOptions(preset=preset, unlimited=frozenset(unlimited),
+                          **{k: v for k, v in values.items() if v is not None}, **fields)
 
 
 def _stem(row: PlanRow) -> str:
@@ -799,25 +751,6 @@ def _plan_summary(plan: Plan) -> dict[str, Any]:
             "totals": {"sorties": len(sorties),
                        "swaps": sum(max(0, len(r.sorties) - 1) for r in plan.routes),
                        "litres": mission.total_dose if dosed else None}}
-
-
-# plain words ----------------------------------------------------------------------------
-_CLI_FLAG = re.compile(r"--([a-z][a-z-]*)")
-_NUMPY_REPR = re.compile(r"np\.(?:float|int)\d*\(([^()]*)\)")
-
-
-def api_words(message: str) -> str:
-    """A library message in the API's words: CLI options become field names ('--base' ->
-    'base', '--flow-rate' -> 'flow_rate') and numpy reprs plain numbers."""
-    message = _NUMPY_REPR.sub(lambda m: _plain_number(m.group(1)), message)
-    return _CLI_FLAG.sub(lambda m: "'" + m.group(1).replace("-", "_") + "'", message)
-
-
-def _plain_number(text: str) -> str:
-    try:
-        return f"{float(text):.6g}"
-    except ValueError:
-        return text
 
 
 def _export_status(f: exports.ExportFormat, plan: Plan) -> dict[str, Any]:

@@ -197,17 +197,17 @@ class SecurityHeaders:
 def serve_token(token_file: str | None, *, needed: bool) -> tuple[str | None, bool]:
     """The serve command's access token and whether it was generated: read from
     ``token_file``, else a new random one when ``needed`` (off loopback), else None."""
-    from ..errors import InputError
+    from ..errors import InputError, Option
 
     if token_file is not None:
         try:
             token = Path(token_file).read_text(encoding="utf-8").strip()
         except (OSError, UnicodeDecodeError) as e:
             raise InputError(f"cannot read the token file: {e}", file=token_file,
-                             field="--token-file") from None
+                             field=Option("token_file")) from None
         if len(token) < MIN_TOKEN or any(c.isspace() for c in token):
             raise InputError(f"the token must be at least {MIN_TOKEN} characters, no spaces",
-                             file=token_file, field="--token-file")
+                             file=token_file, field=Option("token_file"))
         return token, False
     if needed:
         return secrets.token_urlsafe(32), True
