@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from typing import Protocol
+from typing import Any, Protocol
 
 import numpy as np
 
@@ -51,30 +51,73 @@ def show_sorties(plan: Plan) -> bool:
         len(r.sorties) > 1 for r in plan.routes)
 
 
+def sortie_rows(plan: Plan) -> list[dict[str, Any]]:
+    """One row per sortie in takeoff order: ``drone`` and ``sortie`` (from 0), ``targets``
+    (how many), ``litres``, ``time`` (s), ``battery`` and ``tank`` (the fractions of the
+    endurance and of the tank it uses; None when unlimited), ``takeoff`` and ``landing``."""
+    met, mission = plan.metrics, plan.mission
+    rows = []
+    for st in plan.sortie_schedule():
+        d = mission.drones[st.drone]
+        t = met.sortie_times[st.drone][st.sortie]
+        litres = met.sortie_litres[st.drone][st.sortie]
+        rows.append({
+            "drone": st.drone, "sortie": st.sortie,
+            "targets": len(plan.routes[st.drone].sorties[st.sortie]), "litres": litres,
+            "time": t, "battery": t / d.endurance if d.endurance else None,
+            "tank": litres / d.tank if d.tank else None,
+            "takeoff": st.takeoff, "landing": st.landing})
+    return rows
+
+
+def plan_summary(plan: Plan) -> dict[str, Any]:
+    """Per drone and per sortie figures as plain data (drones and sorties from 0):
+    ``drones``, ``sorties`` (:func:`sortie_rows`) and ``totals``; litres (and the tank's
+    share) are None when the mission has no doses."""
+    met, mission = plan.metrics, plan.mission
+    dosed = bool(np.any(mission.dose > 0))
+    drones = []
+    for k, r in enumerate(plan.routes):
+        d = mission.drones[r.drone]
+        drones.append({
+            "drone": r.drone, "name": d.name, "preset": d.preset or None,
+            "targets": len(r.targets), "sorties": len(r.sorties),
+            "working_time": met.working_time[k], "flight_time": met.flight_time[k],
+            "spray_time": met.spray_time[k], "swap_time": met.swap_time[k],
+            "litres": float(sum(met.sortie_litres[k])) if dosed else None,
+        })
+    sorties = sortie_rows(plan)
+    if not dosed:
+        for row in sorties:
+            row["litres"] = row["tank"] = None
+    return {"drones": drones, "sorties": sorties,
+            "totals": {"sorties": len(sorties), "swaps": _swaps(plan),
+                       "litres": mission.total_dose if dosed else None}}
+
+
+def _swaps(plan: Plan) -> int:
+    return sum(max(0, len(r.sorties) - 1) for r in plan.routes)
+
+
 def sortie_table(plan: Plan, max_rows: int = 80) -> str:
     """One row per sortie: drone, sortie, targets, litres, time, % of the battery used
     (of the endurance) and % of the tank, with its takeoff and landing times."""
-    met = plan.metrics
-    mission = plan.mission
     head = (f"{'drone':>5}  {'sortie':>6}  {'targets':>7}  {'litres':>7}  {'time (s)':>9}"
             f"  {'battery':>7}  {'tank':>6}  {'takeoff (s)':>11}  {'landing (s)':>11}")
     lines = [head, "-" * len(head)]
-    rows = plan.sortie_schedule()
-    for st in rows[:max_rows]:
-        d = mission.drones[st.drone]
-        k = st.drone
-        t = met.sortie_times[k][st.sortie]
-        litres = met.sortie_litres[k][st.sortie]
-        battery = f"{100 * t / d.endurance:6.1f}%" if d.endurance else "      -"
-        tank = f"{100 * litres / d.tank:5.1f}%" if d.tank else "     -"
+    rows = sortie_rows(plan)
+    for r in rows[:max_rows]:
+        battery = f"{100 * r['battery']:6.1f}%" if r["battery"] is not None else "      -"
+        tank = f"{100 * r['tank']:5.1f}%" if r["tank"] is not None else "     -"
         lines.append(
-            f"{k + 1:>5}  {st.sortie + 1:>6}  {len(plan.routes[k].sorties[st.sortie]):>7}  {litres:>7.2f}"
-            f"  {t:>9.2f}  {battery:>7}  {tank:>6}  {st.takeoff:>11.2f}  {st.landing:>11.2f}")
+            f"{r['drone'] + 1:>5}  {r['sortie'] + 1:>6}  {r['targets']:>7}  {r['litres']:>7.2f}"
+            f"  {r['time']:>9.2f}  {battery:>7}  {tank:>6}  {r['takeoff']:>11.2f}"
+            f"  {r['landing']:>11.2f}")
     if len(rows) > max_rows:
         lines.append(f"... and {len(rows) - max_rows} more sorties (see plan.json)")
-    swaps = sum(max(0, len(r.sorties) - 1) for r in plan.routes)
     lines.append("-" * len(head))
-    lines.append(f"{len(rows)} sorties, {swaps} swaps, {mission.total_dose:.2f} L in total")
+    lines.append(f"{len(rows)} sorties, {_swaps(plan)} swaps, "
+                 f"{plan.mission.total_dose:.2f} L in total")
     return "\n".join(lines)
 
 

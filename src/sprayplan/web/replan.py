@@ -11,7 +11,6 @@ time, re-plan latency) are in the info.
 
 from __future__ import annotations
 
-import math
 import time
 from typing import Any
 
@@ -19,7 +18,7 @@ import numpy as np
 
 from ..errors import InfeasibleError, InputError
 from ..plan import Plan
-from ..sim import Event, check_history, simulate
+from ..sim import Event, check_history, flown_plan, flown_sorties, simulate
 from ..solvers import Progress, ProgressEvent
 from ..validate import validate
 
@@ -63,20 +62,9 @@ def fail_drone(
         raise InfeasibleError(
             f"drone {drone} was the only drone left able to fly: {len(h.unserved)} targets are "
             "left and no drone can re-plan them")
-    sorties: list[list[list[int]]] = [[] for _ in range(mission.m)]
-    stop: dict[str, Any] = {}
-    for k, segs in enumerate(h.segments):
-        by_sortie: dict[int, list[int]] = {}
-        for s in segs:
-            if s.kind == "spray" and not s.aborted and s.target is not None \
-                    and s.started is not None \
-                    and math.isclose(s.t1 - s.started, float(mission.spray_time[s.target]),
-                                     rel_tol=1e-9, abs_tol=1e-9):
-                by_sortie.setdefault(s.sortie, []).append(s.target)
-        sorties[k] = [by_sortie[q] for q in sorted(by_sortie)]
-        if k == drone:
-            stop = _where_it_stopped(segs, sorted(by_sortie), mission.base)
-    out = validate(Plan.from_sorties(mission, sorties))
+    out = validate(flown_plan(h))
+    flown = sorted(flown_sorties(h)[drone])
+    stop = _where_it_stopped(h.segments[drone], flown, mission.base)
     kept = sorted(s.target for s in h.sprays if s.drone == drone)
     rp = h.replans[0] if h.replans else None
     info: dict[str, Any] = {
