@@ -9,10 +9,11 @@ import json
 import numpy as np
 import pytest
 
-from sprayplan.sim import Event, check_history, simulate
+from sprayplan.sim import Event, check_history, flown_plan, simulate
 from sprayplan.sim.engine import Spray
 from sprayplan.sim.events import random_events
 from sprayplan.sim.output import timeline_dict
+from sprayplan.validate import validate
 
 from .sim_cases import field, limited_field, plan_for
 
@@ -395,3 +396,18 @@ def test_untampered_random_histories_pass(which, request):
         if which == "tall":
             cuts += sum(s.leg_from is not None for segs in h.segments for s in segs)
     assert cuts > 8  # the runs cut legs in the air
+
+
+def test_flown_plan_of_a_failure_free_run_is_the_plan(plan):
+    h = simulate(plan, [], **BUDGET)
+    assert [r.sorties for r in flown_plan(h).routes] == [r.sorties for r in plan.routes]
+
+
+def test_flown_plan_lists_what_each_drone_finished_once(limited):
+    h = simulate(limited, [Event(0.4 * limited.metrics.makespan, "fail", 0)], **BUDGET)
+    _ok(h)
+    assert h.unserved == []
+    flown = validate(flown_plan(h))  # every target exactly once, by the drone that sprayed it
+    for r in flown.routes:
+        assert sorted(r.targets) == sorted(s.target for s in h.sprays if s.drone == r.drone)
+    assert flown.routes[0].targets != limited.routes[0].targets  # drone 0 stopped early

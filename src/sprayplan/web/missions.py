@@ -91,8 +91,7 @@ def router(web: WebState) -> APIRouter:
         if len(data) > lim.max_upload_bytes:
             raise ApiError(413, f"file too large (the limit is {lim.max_upload_bytes} bytes)", "file")
         filename = file.filename or "upload"
-        if drones is not None and drones > lim.max_drones:
-            raise ApiError(422, f"field 'drones': at most {lim.max_drones} drones", "drones")
+        check_drones(drones, lim)
         options = MissionOptions(
             base=point(base, field="base") if base and base.strip() else None,
             drones=drones, speed=speed, spray_time=spray_time, endurance=endurance,
@@ -109,8 +108,7 @@ def router(web: WebState) -> APIRouter:
         """The built-in demo field (trees on a hillside), as a new mission."""
         if req.n > lim.max_targets:
             raise ApiError(422, f"field 'n': at most {lim.max_targets} targets", "n")
-        if req.drones > lim.max_drones:
-            raise ApiError(422, f"field 'drones': at most {lim.max_drones} drones", "drones")
+        check_drones(req.drones, lim)
         mission = demo_mission(n=req.n, seed=req.field_seed, drones=req.drones, speed=req.speed,
                                spray_time=req.spray_time, endurance=req.endurance)
         mission = apply(mission, options_of(req, drones=req.drones))
@@ -223,7 +221,14 @@ def _read_upload(filename: str, data: bytes, lim: Limits, options: MissionOption
     return read_mission(filename, options, text=text)
 
 
+def check_drones(drones: int | None, lim: Limits) -> None:
+    """A request's drone count within the server's limit."""
+    if drones is not None and drones > lim.max_drones:
+        raise ApiError(422, f"field 'drones': at most {lim.max_drones} drones", "drones")
+
+
 def check_size(mission: Mission, lim: Limits) -> None:
+    """The mission within the server's limits (targets, drones)."""
     if mission.n > lim.max_targets:
         raise ApiError(422, f"field 'targets': {mission.n} targets, the limit is {lim.max_targets}",
                        "targets")

@@ -23,7 +23,7 @@ from ..solvers import METHODS
 from ..validate import validate
 from . import exports
 from .jobs import Runner
-from .missions import check_size, options_of
+from .missions import check_drones, check_size, options_of
 from .schemas import (
     MAX_ID,
     ApiError,
@@ -38,7 +38,7 @@ from .schemas import (
     responses,
 )
 from .state import WebState
-from .store import ACTIVE, QUEUED, TERMINAL, JobRow, PlanRow, finite_json
+from .store import ACTIVE, QUEUED, TERMINAL, JobRow, MissionRow, PlanRow, finite_json
 
 
 def router(web: WebState) -> APIRouter:
@@ -46,7 +46,7 @@ def router(web: WebState) -> APIRouter:
     store, runner, lim = web.store, web.runner, web.limits
     api = APIRouter()
 
-    def _mission(mission_id: int) -> Any:
+    def _mission(mission_id: int) -> MissionRow:
         return found(store.mission(mission_id), "mission", mission_id)
 
     def _solver_options(opts: SolverOptions) -> tuple[str, float]:
@@ -76,8 +76,7 @@ def router(web: WebState) -> APIRouter:
         """Plan a mission in the background; follow it with GET /api/jobs/{id} or its events."""
         row = _mission(req.mission_id)
         method, tl = _solver_options(req)
-        if req.drones is not None and req.drones > lim.max_drones:
-            raise ApiError(422, f"field 'drones': at most {lim.max_drones} drones", "drones")
+        check_drones(req.drones, lim)
         mission = refit(mission_from_dict(row.body), options_of(req, drones=req.drones))
         check_size(mission, lim)
         lim.check_values(mission)
