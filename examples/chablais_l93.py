@@ -28,6 +28,7 @@ import sprayplan as sp
 from sprayplan.export import ExportOptions, write_exports
 from sprayplan.io import read_mission, write_plan_json
 from sprayplan.options import MissionOptions
+from sprayplan.report import summary_table
 
 HERE = Path(__file__).resolve().parent
 # ../shared next to the repository (also two levels up, for a git worktree in a subfolder)
@@ -66,7 +67,7 @@ def main() -> int:
           f"{mission.heights.clearance} m above the crowns under each leg")
 
     result = sp.solve(mission, "greedy", seed=0)
-    print(result.summary())
+    print(summary_table(result))
     straight = mission.replace(heights=None)
     t_straight = sp.Plan(straight, result.plan.routes).metrics.makespan
     print(f"the same routes with straight 3D legs (no clearance): makespan {t_straight:.1f} s; "

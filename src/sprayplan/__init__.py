@@ -4,7 +4,7 @@ from __future__ import annotations
 
 __version__ = "0.1.0"
 
-from . import io
+from . import io, report
 from .bounds import lower_bound
 from .demo import demo_field, demo_mission
 from .errors import InfeasibleError, InputError, PlanValidationError, SprayplanError
@@ -51,6 +51,7 @@ __all__ = [
     "demo_mission",
     "io",
     "lower_bound",
+    "report",
     "solve",
     "validate",
 ]

@@ -28,7 +28,7 @@ from .io._values import number, point
 from .io.output_set import check_out_dir, output_set
 from .mission import Mission
 from .options import MissionOptions, apply
-from .report import mission_line, summary_dict
+from .report import mission_line, summary_dict, summary_table
 from .solvers import (
     DEFAULT_METHOD,
     METHODS,
@@ -346,7 +346,7 @@ def plan_and_write(mission: Mission, args: argparse.Namespace) -> Result | None:
         print(json.dumps(summary_dict(result, files=[str(f) for f in files],
                                       interrupted=interrupt.flag), indent=1))
     elif not args.quiet:
-        print(result.summary())
+        print(summary_table(result))
         print(f"wrote {out / 'plan.json'}, {out / 'plan.csv'}, {out / 'routes.png'}")
         if exported:
             print(f"exported {len(exported)} files to {out}: "

@@ -2,22 +2,15 @@
 
 from __future__ import annotations
 
-from typing import Any, Protocol
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
 from .mission import Mission
 from .plan import Plan
 
-
-class Result(Protocol):
-    """What the summaries read of a solve result (``sprayplan.solvers.Result``)."""
-
-    plan: Plan
-    method: str
-    seed: int
-    runtime: float
-    iterations: int
+if TYPE_CHECKING:
+    from .solvers.base import Result
 
 
 def plan_table(plan: Plan) -> str:

@@ -8,7 +8,6 @@ from typing import Protocol
 
 from ..errors import InfeasibleError
 from ..plan import Plan
-from ..report import summary_table
 from ..stop import Deadline, FirstOf, MaxIterations, MaxRuntime, NoImprovement, Stop
 
 __all__ = ["Deadline", "FirstOf", "MaxIterations", "MaxRuntime", "NoImprovement",
@@ -64,5 +63,3 @@ class Result:
     def lower_bound(self) -> float | None:
         return self.plan.lower_bound
 
-    def summary(self) -> str:
-        return summary_table(self)
