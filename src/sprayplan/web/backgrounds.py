@@ -12,9 +12,8 @@ from starlette.concurrency import run_in_threadpool
 
 from ..io import mission_from_dict
 from .background import orthophoto_png
-from .schemas import ApiError, Id, found, responses
+from .schemas import ApiError, Id, responses, upload_bytes
 from .state import WebState
-from .store import MissionRow
 
 
 def background_out(bg: Any) -> dict[str, Any]:
@@ -24,11 +23,8 @@ def background_out(bg: Any) -> dict[str, Any]:
 
 def router(web: WebState) -> APIRouter:
     """The map background routes (under /api)."""
-    store, lim = web.store, web.limits
+    store, lim, mission_row = web.store, web.limits, web.mission
     api = APIRouter()
-
-    def mission_row(mission_id: Id) -> MissionRow:
-        return found(store.mission(mission_id), "mission", mission_id)
 
     @api.post("/missions/{mission_id}/background", status_code=201, tags=["missions"],
               responses=responses(404))
@@ -45,9 +41,7 @@ def router(web: WebState) -> APIRouter:
             raise ApiError(422, "field 'file': this mission is in local metres; a background "
                            "image needs a geo-referenced survey (lat/lon, or x/y with a CRS)",
                            "file")
-        data = await file.read(lim.max_upload_bytes + 1)
-        if len(data) > lim.max_upload_bytes:
-            raise ApiError(413, f"file too large (the limit is {lim.max_upload_bytes} bytes)", "file")
+        data = await upload_bytes(file, lim)
         pts = np.vstack([mission.base[None, :2], mission.targets[:, :2]])
         extent = (float(pts[:, 0].min()), float(pts[:, 1].min()),
                   float(pts[:, 0].max()), float(pts[:, 1].max()))

@@ -30,8 +30,8 @@ from .schemas import (
     Id,
     Limit,
     RenameRequest,
-    found,
     responses,
+    upload_bytes,
 )
 from .state import WebState
 from .store import ACTIVE, MissionRow
@@ -39,7 +39,7 @@ from .store import ACTIVE, MissionRow
 
 def router(web: WebState) -> APIRouter:
     """The mission routes (under /api)."""
-    store, lim = web.store, web.limits
+    store, lim, _mission = web.store, web.limits, web.mission
     api = APIRouter()
 
     def _store_mission(mission: Mission, source: str, name: str | None = None) -> dict[str, Any]:
@@ -87,9 +87,7 @@ def router(web: WebState) -> APIRouter:
 
         Geo surveys (lat/lon CSV, x/y CSV with ``crs``, GeoJSON, KML) are planned in a local
         frame around the base and can be exported to flight software."""
-        data = await file.read(lim.max_upload_bytes + 1)
-        if len(data) > lim.max_upload_bytes:
-            raise ApiError(413, f"file too large (the limit is {lim.max_upload_bytes} bytes)", "file")
+        data = await upload_bytes(file, lim)
         filename = file.filename or "upload"
         check_drones(drones, lim)
         options = MissionOptions(
@@ -130,9 +128,6 @@ def router(web: WebState) -> APIRouter:
             raise ApiError(409, f"mission {mission_id} has a job in progress; cancel it first")
         store.delete_mission(mission_id)
         return Response(status_code=204)
-
-    def _mission(mission_id: int) -> MissionRow:
-        return found(store.mission(mission_id), "mission", mission_id)
 
     @api.get("/missions/{mission_id}/history", tags=["missions"], responses=responses(404))
     def mission_history(mission_id: Id) -> dict[str, Any]:
@@ -175,9 +170,7 @@ def router(web: WebState) -> APIRouter:
     ) -> dict[str, Any]:
         """A new mission: this one's targets and base with the fleet file's drones."""
         row = _mission(mission_id)
-        data = await file.read(lim.max_upload_bytes + 1)
-        if len(data) > lim.max_upload_bytes:
-            raise ApiError(413, f"file too large (the limit is {lim.max_upload_bytes} bytes)", "file")
+        data = await upload_bytes(file, lim)
         name = Path(file.filename or "fleet.json").name
         try:
             text = data.decode("utf-8-sig")

@@ -34,20 +34,17 @@ from .schemas import (
     Limit,
     RenameRequest,
     SolverOptions,
-    found,
     responses,
 )
 from .state import WebState
-from .store import ACTIVE, QUEUED, TERMINAL, JobRow, MissionRow, PlanRow, finite_json
+from .store import ACTIVE, QUEUED, TERMINAL, JobRow, PlanRow, finite_json
 
 
 def router(web: WebState) -> APIRouter:
     """The job and plan routes (under /api)."""
     store, runner, lim = web.store, web.runner, web.limits
+    _mission, _job, _plan_row = web.mission, web.job, web.plan
     api = APIRouter()
-
-    def _mission(mission_id: int) -> MissionRow:
-        return found(store.mission(mission_id), "mission", mission_id)
 
     def _solver_options(opts: SolverOptions) -> tuple[str, float]:
         if opts.method not in METHODS:
@@ -129,12 +126,6 @@ def router(web: WebState) -> APIRouter:
 
         return StreamingResponse(stream(), media_type="text/event-stream",
                                  headers={"Cache-Control": "no-cache", "X-Accel-Buffering": "no"})
-
-    def _job(job_id: int) -> JobRow:
-        return found(store.job(job_id), "job", job_id)
-
-    def _plan_row(plan_id: int) -> PlanRow:
-        return found(store.plan(plan_id), "plan", plan_id)
 
     def _load_plan(row: PlanRow) -> Plan:
         plan, reported = plan_from_dict(row.body)

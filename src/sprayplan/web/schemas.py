@@ -5,7 +5,7 @@ from __future__ import annotations
 from typing import Annotated, Any, Literal, TypeVar
 
 from fastapi import Path as PathParam
-from fastapi import Query
+from fastapi import Query, UploadFile
 from fastapi.responses import JSONResponse
 from pydantic import BaseModel, ConfigDict, Field
 
@@ -150,6 +150,14 @@ def field_name(loc: Any) -> str:
     if parts and parts[0] in ("body", "query", "path", "header", "cookie", "form"):
         parts = parts[1:]
     return ".".join(parts) or "body"
+
+
+async def upload_bytes(file: UploadFile, lim: Limits) -> bytes:
+    """An uploaded file's content, or a 413 past the server's upload limit."""
+    data = await file.read(lim.max_upload_bytes + 1)
+    if len(data) > lim.max_upload_bytes:
+        raise ApiError(413, f"file too large (the limit is {lim.max_upload_bytes} bytes)", "file")
+    return data
 
 
 _Row = TypeVar("_Row")
