@@ -27,7 +27,7 @@ from .io import (
 from .io._values import number, point
 from .io.output_set import check_out_dir, output_set
 from .mission import Mission
-from .options import MissionOptions, apply
+from .options import OPTION_NAMES, MissionOptions, apply
 from .report import mission_line, summary_dict, summary_table
 from .solvers import (
     DEFAULT_METHOD,
@@ -233,15 +233,13 @@ def _check_solver_args(args: argparse.Namespace) -> None:
 
 
 def _mission_options(args: argparse.Namespace, **extra: Any) -> MissionOptions:
-    """The mission flags as MissionOptions (the fleet file read; the rules are there)."""
+    """The flags as MissionOptions: a flag sets the option its dest names; ``extra``
+    (options read from several flags or parsed: base, heights) and the fleet file as
+    read. The rules are in sprayplan.options."""
+    values = {k: v for k, v in vars(args).items()
+              if k in OPTION_NAMES and k not in ("base", "fleet") and v is not None}
     fleet = parse_fleet(read_text(args.fleet), args.fleet) if args.fleet else None
-    return MissionOptions(
-        drones=args.drones, speed=args.speed, spray_time=args.spray_time,
-        endurance=args.endurance, fleet=fleet, preset=args.preset, reserve=args.reserve,
-        tank=args.tank, swap_time=args.swap_time, climb_speed=args.climb_speed,
-        descent_speed=args.descent_speed, dose=args.dose, flow_rate=args.flow_rate,
-        motion=args.motion, vehicle_params=tuple(args.vehicle_params),
-        end=getattr(args, "end", None), **extra)
+    return MissionOptions(**values | extra, fleet=fleet)
 
 
 def _flags(parser: argparse.ArgumentParser) -> dict[str, str]:
@@ -400,7 +398,6 @@ def _export_request(args: argparse.Namespace, mission: Mission) -> tuple[list[st
 
 def cmd_plan(args: argparse.Namespace) -> int:
     options = _mission_options(args, base=_base_values(args.base) if args.base else None,
-                               crs=args.crs, base_crs=args.base_crs, columns=args.columns,
                                heights=_height_model(args))
     _check_solver_args(args)
     check_out_dir(args.out, OUTPUT_NAMES)

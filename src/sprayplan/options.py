@@ -135,6 +135,10 @@ class MissionOptions:
         return dataclasses.replace(self, **changes)  # type: ignore[arg-type]
 
 
+OPTION_NAMES = frozenset(f.name for f in dataclasses.fields(MissionOptions))
+"""The options' names: a CLI flag's dest and a web field of the same name set them."""
+
+
 def override(mission: Mission, o: MissionOptions) -> Mission:
     """A mission file's own figures overridden: the base, every spray time, and (without a
     whole fleet) the drone count (a new count copies the first drone) and every drone's

@@ -42,7 +42,7 @@ class Read(NamedTuple):
 
 
 @dataclass(frozen=True)
-class Source:
+class ReadInput:
     """A reader's input: the file's name (for messages), its text and the options, with
     the geo options parsed."""
 
@@ -73,13 +73,26 @@ def read_mission(
     *,
     text: str | None = None,
 ) -> Mission:
-    """Read targets (CSV, mission/plan JSON, TSPLIB, GeoJSON or KML, by the suffix of
-    ``source``) into a Mission with ``options`` (see ``sprayplan.options``).
+    """Read targets (CSV, mission/plan JSON, TSPLIB, GeoJSON or KML) into a Mission.
 
-    ``text``, when given, is the file's content (an upload named ``source``); otherwise
-    the file ``source`` is read. Geo surveys (a CSV with lat/lon columns, or x/y with a
-    CRS; GeoJSON; KML) become a Mission in a local East-North-Up frame around the base.
-    Errors name ``source``.
+    Geo surveys (a CSV with lat/lon columns, or x/y with a CRS; GeoJSON; KML) become a
+    Mission in a local East-North-Up frame around the base.
+
+    Parameters
+    ----------
+    source : the file; its suffix picks the reader (``TARGET_FORMATS``), and errors name it.
+    options : what overrides or completes the file (see ``sprayplan.options``).
+    text : the file's content, when it is not to be read from ``source`` (an upload).
+
+    Returns
+    -------
+    Mission
+        With the options' fleet, doses and motion model.
+
+    Raises
+    ------
+    InputError
+        Naming the file, row and field (or the option) at fault.
     """
     o = options or MissionOptions()
     file = str(source)
@@ -92,7 +105,7 @@ def read_mission(
     if text is None:
         text = read_text(source)
     try:
-        src = Source(
+        src = ReadInput(
             file, text, o,
             crs=o.crs if isinstance(o.crs, CRS) or o.crs is None else parse_crs(str(o.crs)),
             base_crs=o.base_crs if isinstance(o.base_crs, CRS) or o.base_crs is None else
@@ -110,7 +123,7 @@ def read_mission(
 
 
 # the readers ---------------------------------------------------------------------------
-def _csv(src: Source) -> Read:
+def _csv(src: ReadInput) -> Read:
     text = normalise_csv(src.text)  # ; or tab delimiters, , decimals
     header = first_row(text)
     if src.crs is not None or src.columns or is_geo_header(header, None):
@@ -125,7 +138,7 @@ def _csv(src: Source) -> Read:
     return Read(mission, "spray_time" in names, table.dose if "dose" in names else None)
 
 
-def _tsplib(src: Source) -> Read:
+def _tsplib(src: ReadInput) -> Read:
     _not_geo(src)
     base, table = parse_tsplib(src.text, src.file)
     o = src.options
@@ -134,7 +147,7 @@ def _tsplib(src: Source) -> Read:
     return Read(_from_table(table, base, o))
 
 
-def _json(src: Source) -> Read:
+def _json(src: ReadInput) -> Read:
     d = parse_json(src.text, src.file)
     if is_geojson(d):
         return _geo_json(src, d)
@@ -159,19 +172,19 @@ def _json(src: Source) -> Read:
     return Read(mission, given)
 
 
-def _geojson(src: Source) -> Read:
+def _geojson(src: ReadInput) -> Read:
     return _geo_json(src, parse_json(src.text, src.file))
 
 
-def _geo_json(src: Source, d: Any) -> Read:
+def _geo_json(src: ReadInput, d: Any) -> Read:
     return _geo(src, geojson_targets(d, src.file, crs=src.crs, columns=src.columns))
 
 
-def _kml(src: Source) -> Read:
+def _kml(src: ReadInput) -> Read:
     return _geo(src, parse_kml_targets(src.text, src.file, crs=src.crs, columns=src.columns))
 
 
-READERS: dict[str, Callable[[Source], Read]] = {
+READERS: dict[str, Callable[[ReadInput], Read]] = {
     "csv": _csv, "json": _json, "tsplib": _tsplib, "geojson": _geojson, "kml": _kml}
 TARGET_FORMATS = {".csv": "csv", ".tsv": "csv", ".txt": "csv", ".json": "json", ".tsp": "tsplib",
                   ".geojson": "geojson", ".kml": "kml"}
@@ -179,7 +192,7 @@ TARGET_FORMATS = {".csv": "csv", ".tsv": "csv", ".txt": "csv", ".json": "json", 
 
 
 # shared steps --------------------------------------------------------------------------
-def _geo(src: Source, table: GeoTable) -> Read:
+def _geo(src: ReadInput, table: GeoTable) -> Read:
     o = src.options
     if o.base is None:
         raise InputError(f"a geo survey needs the base position ({mention('base')} "
@@ -194,7 +207,7 @@ def _geo(src: Source, table: GeoTable) -> Read:
     return Read(mission, given, table.dose)
 
 
-def _not_geo(src: Source) -> None:
+def _not_geo(src: ReadInput) -> None:
     if src.crs is not None or src.columns:
         raise InputError(f"{mention('crs')} and {mention('columns')} apply to geo surveys "
                          f"(CSV, GeoJSON, KML), not to {src.suffix} files")

@@ -18,7 +18,7 @@ from ..io import TARGET_FORMATS, mission_from_dict, mission_to_dict, read_missio
 from ..io._values import point
 from ..io.mission_json import check_counts, parse_json
 from ..mission import Mission
-from ..options import DRONE_OPTIONS, MissionOptions, apply, apply_fleet
+from ..options import DRONE_OPTIONS, OPTION_NAMES, MissionOptions, apply, apply_fleet
 from ..structured import load_data
 from .backgrounds import background_out
 from .limits import Limits
@@ -109,7 +109,7 @@ def router(web: WebState) -> APIRouter:
         check_drones(req.drones, lim)
         mission = demo_mission(n=req.n, seed=req.field_seed, drones=req.drones, speed=req.speed,
                                spray_time=req.spray_time, endurance=req.endurance)
-        mission = apply(mission, options_of(req, drones=req.drones))
+        mission = apply(mission, options_of(req))
         return _store_mission(mission, "demo")
 
     @api.get("/missions", tags=["missions"])
@@ -230,16 +230,16 @@ def check_size(mission: Mission, lim: Limits) -> None:
                        "drones")
 
 
-def options_of(o: DroneFields, **fields: Any) -> MissionOptions:
-    """A request's fleet fields as MissionOptions: only the fields given; a drone figure
-    given as null (no tank, no endurance limit, no vertical speed) is cleared."""
-    given = o.model_fields_set
-    names = [*DRONE_OPTIONS, "speed", "endurance", "spray_time", "dose", "flow_rate"]
-    values = {k: getattr(o, k) for k in names if k in given and hasattr(o, k)}
+def options_of(o: DroneFields) -> MissionOptions:
+    """A request's fields as MissionOptions (a request field is the option of its name):
+    only the fields given; a drone figure given as null (no tank, no endurance limit, no
+    vertical speed) is cleared."""
+    values = {k: getattr(o, k) for k in o.model_fields_set if k in OPTION_NAMES}
     unlimited = {k for k, v in values.items() if v is None and k in (*DRONE_OPTIONS, "endurance")}
-    preset = o.preset.strip() if o.preset and o.preset.strip() else None
-    return MissionOptions(preset=preset, unlimited=frozenset(unlimited),
-                          **{k: v for k, v in values.items() if v is not None}, **fields)
+    preset = values.pop("preset", None)
+    return MissionOptions(preset=preset.strip() or None if preset else None,
+                          unlimited=frozenset(unlimited),
+                          **{k: v for k, v in values.items() if v is not None})
 
 
 def mission_out(row: MissionRow, full: bool = False) -> dict[str, Any]:

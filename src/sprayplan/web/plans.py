@@ -74,7 +74,7 @@ def router(web: WebState) -> APIRouter:
         row = _mission(req.mission_id)
         method, tl = _solver_options(req)
         check_drones(req.drones, lim)
-        mission = refit(mission_from_dict(row.body), options_of(req, drones=req.drones))
+        mission = refit(mission_from_dict(row.body), options_of(req))
         check_size(mission, lim)
         lim.check_values(mission)
         mission.check_feasible()
