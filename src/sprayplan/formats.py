@@ -27,7 +27,7 @@ from functools import cached_property
 from pathlib import Path
 from typing import TYPE_CHECKING, Any, Literal
 
-from .errors import InputError, SprayplanError
+from .errors import InputError, Option, SprayplanError
 from .io import atomic
 from .plan import Plan
 
@@ -194,7 +194,7 @@ def parse_formats(text: str) -> list[str]:
             return list(keys)
         if f not in keys:
             raise InputError(f"unknown export format {f!r} (choose from {', '.join(keys)})",
-                             field="--export")
+                             field=Option("export"))
         if f not in out:
             out.append(f)
     return out

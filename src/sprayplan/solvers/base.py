@@ -89,7 +89,3 @@ class Result:
     def lower_bound(self) -> float | None:
         return self.plan.lower_bound
 
-    def summary(self) -> str:
-        from ..report import summary_table
-
-        return summary_table(self)
