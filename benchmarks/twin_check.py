@@ -13,20 +13,23 @@ Prints, per check, how many cases gave routes different from the twin's.
 from __future__ import annotations
 
 import argparse
-import math
 import platform
 import sys
 import time
 from datetime import UTC, datetime
+from pathlib import Path
 
 import numpy as np
 
 from sprayplan import Mission
 from sprayplan._kernels import reference_memetic as ref
 from sprayplan._kernels.local_search import local_search, local_search_active
-from sprayplan._kernels.routes import load_routes, refresh_route
+from sprayplan._kernels.routes import load_routes
 from sprayplan._kernels.split_fast import split_auto
 from sprayplan.routing import neighbour_lists
+
+sys.path.insert(0, str(Path(__file__).resolve().parents[1]))  # the tests' own case builder
+from tests.twin_cases import open_start_case
 
 
 def _cost(rng: np.random.Generator, n: int) -> np.ndarray:
@@ -39,34 +42,8 @@ def _cost(rng: np.random.Generator, n: int) -> np.ndarray:
 
 def open_start(rng: np.random.Generator) -> bool:
     n, a = int(rng.integers(2, 13)), int(rng.integers(1, 5))
-    base_cost = _cost(rng, n)
-    size = n + 1 + a
-    cost = np.full((size, size), 1e12)
-    cost[: n + 1, : n + 1] = base_cost
-    for r in range(a):
-        row = rng.uniform(0, 2) + base_cost[int(rng.integers(0, n + 1))]
-        cost[n + 1 + r, : n + 1] = cost[: n + 1, n + 1 + r] = row
-        cost[n + 1 + r, n + 1 + r] = 0.0
-    perm = rng.permutation(n) + 1
-    tours = [list(map(int, t)) for t in np.split(perm, np.sort(rng.integers(0, n + 1, a - 1)))]
-    k = min(5, n - 1)
-    neigh = np.zeros((size, k), dtype=np.int64)
-    neigh[: n + 1] = neighbour_lists(np.ascontiguousarray(base_cost), k)
-    routes = np.zeros((a, n + 2), dtype=np.int64)
-    lens = np.zeros(a, dtype=np.int64)
-    pre = np.zeros((a, n + 2))
-    rcost = np.zeros(a)
-    route_of = np.full(size, -1, dtype=np.int64)
-    pos = np.zeros(size, dtype=np.int64)
-    for r, t in enumerate(tours):
-        routes[r, : len(t) + 2] = [n + 1 + r, *t, 0]
-        lens[r] = len(t)
-        refresh_route(cost, routes, lens, pre, rcost, route_of, pos, r)
-    order = (rng.permutation(n) + 1).astype(np.int64)
-    local_search(cost, neigh, routes, lens, pre, rcost, route_of, pos, order, math.inf, 10**6)
-    got = [[int(x) for x in routes[r, 1 : lens[r] + 1]] for r in range(a)]
-    starts = [n + 1 + r for r in range(a)]
-    return got == ref.local_search(cost, neigh, tours, list(order), math.inf, starts)
+    case = open_start_case(rng, _cost(rng, n), a)
+    return case.got == case.want
 
 
 def _closed_case(rng: np.random.Generator, n_max: int):

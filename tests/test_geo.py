@@ -282,6 +282,14 @@ def test_bad_column_mappings(text: str, message: str) -> None:
         parse_columns(text)
 
 
+def _refused(path: Path, text: str, match: str | None = None) -> InputError:
+    """The error reading the survey ``text`` (written to ``path``) with the test base raises."""
+    path.write_text(text)
+    with pytest.raises(InputError, match=match) as e:
+        read_mission(path, MissionOptions(base=base_latlon()))
+    return e.value
+
+
 def test_ground_above_a_crown_is_refused(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
     """A survey with crown-top and ground altitudes (as from LiDAR) is read; one whose ground
     lies above a crown stops with exit 2 naming the file, the row, the field and the tree."""
@@ -304,15 +312,10 @@ def test_ground_above_a_crown_is_refused(tmp_path: Path, capsys: pytest.CaptureF
     assert "tree B" in line and "above the crown top" in line
     assert not (tmp_path / "out").exists()
     # a negative height is the same mistake in the other layout
-    neg = tmp_path / "neg.csv"
-    neg.write_text(f"id,lat,lon,ground_alt,height\nA,{lat + 1e-4},{lon},1360,-2\n")
-    with pytest.raises(InputError) as e:
-        read_mission(neg, MissionOptions(base=(lat, lon, alt)))
-    assert (e.value.row, e.value.field) == (2, "height")
-    both = tmp_path / "both.csv"
-    both.write_text(f"id,lat,lon,alt,height\nA,{lat + 1e-4},{lon},1365,5\n")
-    with pytest.raises(InputError, match="both a crown-top altitude and a tree height"):
-        read_mission(both, MissionOptions(base=(lat, lon, alt)))
+    e = _refused(tmp_path / "neg.csv", f"id,lat,lon,ground_alt,height\nA,{lat + 1e-4},{lon},1360,-2\n")
+    assert (e.row, e.field) == (2, "height")
+    _refused(tmp_path / "both.csv", f"id,lat,lon,alt,height\nA,{lat + 1e-4},{lon},1365,5\n",
+             match="both a crown-top altitude and a tree height")
 
 
 def test_crown_sizes_are_read_and_kept(tmp_path: Path) -> None:
@@ -334,12 +337,9 @@ def test_crown_sizes_are_read_and_kept(tmp_path: Path) -> None:
         back = read_plan(tmp_path / f"{col}.json").mission.heights
         assert back is not None and back.crown_radius is not None
         np.testing.assert_allclose(back.crown_radius, m.heights.crown_radius)
-    bad = tmp_path / "bad.csv"
-    bad.write_text(f"id,lat,lon,ground_alt,height,crown_radius\nA,{lat + 1e-4},{lon},1360,5,-1\n")
-    with pytest.raises(InputError) as e:
-        read_mission(bad, MissionOptions(base=(lat, lon, alt)))
-    assert (e.value.row, e.value.field) == (2, "crown_radius")
-    two = tmp_path / "two.csv"
-    two.write_text(f"id,lat,lon,alt,crown_radius,crown_diameter\nA,{lat + 1e-4},{lon},1365,1,2\n")
-    with pytest.raises(InputError, match="give one"):
-        read_mission(two, MissionOptions(base=(lat, lon, alt)))
+    e = _refused(tmp_path / "bad.csv",
+                 f"id,lat,lon,ground_alt,height,crown_radius\nA,{lat + 1e-4},{lon},1360,5,-1\n")
+    assert (e.row, e.field) == (2, "crown_radius")
+    _refused(tmp_path / "two.csv",
+             f"id,lat,lon,alt,crown_radius,crown_diameter\nA,{lat + 1e-4},{lon},1365,1,2\n",
+             match="give one")

@@ -12,14 +12,12 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from sprayplan._kernels import reference_memetic as ref
-from sprayplan._kernels.local_search import local_search
-from sprayplan._kernels.routes import refresh_route
-from sprayplan.routing import neighbour_lists
 from sprayplan.sim import Start, replan
 from sprayplan.sorties.split import split_drone
 
 from .conftest import random_mission
 from .sim_cases import field, limited_field, plan_for
+from .twin_cases import open_start_case
 
 seeds = st.integers(0, 2**31 - 1)
 
@@ -88,41 +86,15 @@ def test_open_start_local_search_matches_its_twin(n, a, seed):
     # start nodes copy a node's costs plus an offset, so equal-cost moves (ties) are common
     rng = np.random.default_rng(seed)
     mission = random_mission(rng, n, 1)
-    base_cost = np.asarray(mission.cost_matrix())
-    size = n + 1 + a
-    cost = np.full((size, size), 1e12)
-    cost[: n + 1, : n + 1] = base_cost
-    for r in range(a):  # a start node: an offset plus real-looking arc costs
-        row = rng.uniform(0, 2) + base_cost[int(rng.integers(0, n + 1))]
-        cost[n + 1 + r, : n + 1] = cost[: n + 1, n + 1 + r] = row
-        cost[n + 1 + r, n + 1 + r] = 0.0
-    perm = rng.permutation(n) + 1
-    cuts = np.sort(rng.integers(0, n + 1, size=a - 1))
-    tours = [list(map(int, t)) for t in np.split(perm, cuts)]
-    neigh = np.zeros((size, min(5, n - 1)), dtype=np.int64)
-    neigh[: n + 1] = neighbour_lists(np.ascontiguousarray(base_cost), min(5, n - 1))
-    routes = np.zeros((a, n + 2), dtype=np.int64)
-    lens = np.zeros(a, dtype=np.int64)
-    pre = np.zeros((a, n + 2))
-    rcost = np.zeros(a)
-    route_of = np.full(size, -1, dtype=np.int64)
-    pos = np.zeros(size, dtype=np.int64)
-    for r, t in enumerate(tours):
-        routes[r, : len(t) + 2] = [n + 1 + r, *t, 0]
-        lens[r] = len(t)
-        refresh_route(cost, routes, lens, pre, rcost, route_of, pos, r)
-    order = (rng.permutation(n) + 1).astype(np.int64)
-    local_search(cost, neigh, routes, lens, pre, rcost, route_of, pos, order, math.inf, 10**6)
-    got = [[int(x) for x in routes[r, 1 : lens[r] + 1]] for r in range(a)]
-    starts = [n + 1 + r for r in range(a)]
-    want = ref.local_search(cost, neigh, tours, list(order), math.inf, starts)
-    assert got == want
-    assert [int(routes[r, 0]) for r in range(a)] == starts  # every start stays first
+    c = open_start_case(rng, np.asarray(mission.cost_matrix()), a)
+    cost, starts, tours, got = c.cost, c.starts, c.tours, c.got
+    assert got == c.want
+    assert [int(c.routes[r, 0]) for r in range(a)] == starts  # every start stays first
     for r in range(a):
-        assert rcost[r] == pytest.approx(ref.route_cost(cost, [starts[r], *got[r], 0]), rel=1e-12)
+        assert c.rcost[r] == pytest.approx(ref.route_cost(cost, [starts[r], *got[r], 0]), rel=1e-12)
     assert sorted(x for t in got for x in t) == list(range(1, n + 1))
     before = [ref.route_cost(cost, [s, *t, 0]) for s, t in zip(starts, tours, strict=True)]
-    assert rcost.max() <= max(before) + 1e-9
+    assert c.rcost.max() <= max(before) + 1e-9
 
 
 def _starts(mission, t, seqs, airborne=None):

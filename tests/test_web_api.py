@@ -29,8 +29,7 @@ from sprayplan.options import MissionOptions
 from sprayplan.web import Limits, create_app
 from sprayplan.web.store import RUNNING, Store
 
-TERMINAL = ("done", "failed", "cancelled")
-CSRF = {"X-Sprayplan": "1"}  # what the page sends on every request
+from .web_cases import CSRF, TERMINAL, upload, wait_job
 
 
 def api_client(app: Any, **kw: Any) -> TestClient:
@@ -46,21 +45,6 @@ def trees_csv(n: int = 12, seed: int = 3, spray: bool = True) -> str:
         z = rng.uniform(1, 4)
         rows.append(f"T{i},{x:.3f},{y:.3f},{z:.3f}" + (f",{rng.uniform(1, 3):.2f}" if spray else ""))
     return "\n".join(rows) + "\n"
-
-
-def upload(client: TestClient, text: str, name: str = "trees.csv", **form: Any) -> Any:
-    data = {k: str(v) for k, v in form.items()}
-    return client.post("/api/missions/upload", files={"file": (name, text, "text/csv")}, data=data)
-
-
-def wait_job(client: TestClient, job_id: int, limit: float = 120.0) -> dict[str, Any]:
-    deadline = time.monotonic() + limit
-    while time.monotonic() < deadline:
-        job = client.get(f"/api/jobs/{job_id}").json()
-        if job["status"] in TERMINAL:
-            return job
-        time.sleep(0.05)
-    raise AssertionError(f"job {job_id} did not finish")
 
 
 def plan_job(client: TestClient, mission_id: int, **req: Any) -> dict[str, Any]:

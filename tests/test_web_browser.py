@@ -10,9 +10,6 @@ from __future__ import annotations
 
 import json
 import os
-import socket
-import subprocess
-import sys
 import time
 from collections.abc import Iterator
 from pathlib import Path
@@ -42,6 +39,8 @@ expect = playwright_api.expect
 from sprayplan import validate  # noqa: E402
 from sprayplan.io import plan_from_dict  # noqa: E402
 
+from .web_cases import served  # noqa: E402
+
 CSV = "id,x,y,z,spray_time\n" + "\n".join(
     f"T{i},{x},{y},{z},{s}" for i, (x, y, z, s) in enumerate([
         (5, 10, 2, 1), (12, 14, 3, 2), (-8, 9, 2.5, 1), (-15, 20, 2, 1.5), (2, 25, 3, 1),
@@ -50,44 +49,10 @@ CSV = "id,x,y,z,spray_time\n" + "\n".join(
     ])) + "\n"
 
 
-def free_port() -> int:
-    with socket.socket() as s:
-        s.bind(("127.0.0.1", 0))
-        return int(s.getsockname()[1])
-
-
 @pytest.fixture(scope="module")
 def server(tmp_path_factory: pytest.TempPathFactory) -> Iterator[str]:
-    tmp = tmp_path_factory.mktemp("browser")
-    port = free_port()
-    env = dict(os.environ)
-    src = str(Path(__file__).resolve().parents[1] / "src")
-    env["PYTHONPATH"] = os.pathsep.join([src, env.get("PYTHONPATH", "")]).rstrip(os.pathsep)
-    log = open(tmp / "server.log", "w+")
-    proc = subprocess.Popen(
-        [sys.executable, "-m", "sprayplan.cli", "serve", "--port", str(port),
-         "--db", str(tmp / "web.db"), "--workers", "1", "--quiet"],
-        stdout=log, stderr=subprocess.STDOUT, env=env,
-    )
-    url = f"http://127.0.0.1:{port}"
-    deadline = time.monotonic() + 60
-    while True:
-        try:
-            if httpx.get(url + "/api/health", timeout=1).status_code == 200:
-                break
-        except httpx.HTTPError:
-            pass
-        if proc.poll() is not None or time.monotonic() > deadline:
-            log.seek(0)
-            pytest.fail(f"sprayplan serve did not start: {log.read()}")
-        time.sleep(0.1)
-    yield url
-    proc.terminate()
-    try:
-        proc.wait(timeout=30)
-    except subprocess.TimeoutExpired:
-        proc.kill()
-    log.close()
+    with served(tmp_path_factory.mktemp("browser")) as url:
+        yield url
 
 
 @pytest.fixture(scope="module")
@@ -120,20 +85,8 @@ def drawn_drones(page) -> list[int]:
 
 def test_upload_plan_draw_download_fail(server: str, browser, tmp_path: Path) -> None:
     ARTIFACTS.mkdir(exist_ok=True)
-    context = browser.new_context(accept_downloads=True, viewport={"width": 1400, "height": 1000})
-    outside: list[str] = []
-
-    def only_local(route) -> None:
-        if route.request.url.startswith(server):
-            route.continue_()
-        else:
-            outside.append(route.request.url)
-            route.abort()
-
-    context.route("**/*", only_local)
-    page = context.new_page()
-    errors: list[str] = []
-    page.on("pageerror", lambda e: errors.append(str(e)))
+    context, page, outside, errors = local_page(browser, server, allow=(), accept_downloads=True,
+                                                viewport={"width": 1400, "height": 1000})
     requested: list[str] = []
     page.on("request", lambda r: requested.append(r.url))
     page.goto(server + "/")
@@ -233,12 +186,8 @@ def test_upload_plan_draw_download_fail(server: str, browser, tmp_path: Path) ->
 def test_preset_fleet_draws_each_sortie(server: str, browser, tmp_path: Path) -> None:
     """A DJI T40 fleet with 12 L per tree: 40 L tanks, so each drone flies several sorties;
     the map draws each with its own dash pattern and the sortie table lists them."""
-    context = browser.new_context(viewport={"width": 1400, "height": 1100})
-    context.route("**/*", lambda route: route.continue_() if route.request.url.startswith(server)
-                  else route.abort())
-    page = context.new_page()
-    errors: list[str] = []
-    page.on("pageerror", lambda e: errors.append(str(e)))
+    context, page, _outside, errors = local_page(browser, server, allow=(),
+                                                 viewport={"width": 1400, "height": 1100})
     page.goto(server + "/")
     page.wait_for_selector("body[data-ready='1']")
     keys = [page.locator("#preset option").nth(i).get_attribute("value")
@@ -351,13 +300,14 @@ def test_geo_csv_to_downloaded_qgc_plan(server: str, browser, tmp_path: Path) ->
     context.close()
 
 
-def local_page(browser, server: str, **context_args):
-    """A page that may reach only the server: every other request is recorded and refused."""
+def local_page(browser, server: str, allow: tuple[str, ...] = ("blob:", "data:"), **context_args):
+    """A page that may reach only the server (and URLs starting with one of ``allow``): every
+    other request is recorded and refused. Returns (context, page, refused URLs, page errors)."""
     context = browser.new_context(**context_args)
     outside: list[str] = []
 
     def only_local(route) -> None:
-        if route.request.url.startswith(server) or route.request.url.startswith(("blob:", "data:")):
+        if route.request.url.startswith((server, *allow)):
             route.continue_()
         else:
             outside.append(route.request.url)

@@ -29,26 +29,11 @@ from sprayplan.io.mission_json import json_depth
 from sprayplan.web import Limits, create_app
 from sprayplan.web.security import COOKIE, host_name, is_loopback
 
-CSRF = {"X-Sprayplan": "1"}
-TERMINAL = ("done", "failed", "cancelled")
+from .web_cases import CSRF, served, upload, wait_job
+
 TREES = "id,x,y,z,spray_time\n" + "\n".join(
     f"T{i},{x},{y},2,1" for i, (x, y) in enumerate([(5, 10), (12, 14), (-8, 9), (-15, 20),
                                                     (2, 25), (20, 5)])) + "\n"
-
-
-def upload(c: TestClient, text: str, name: str = "trees.csv", **form: Any) -> Any:
-    return c.post("/api/missions/upload", files={"file": (name, text, "text/csv")},
-                  data={k: str(v) for k, v in form.items()})
-
-
-def wait_job(c: TestClient, job_id: int, limit: float = 120.0) -> dict[str, Any]:
-    deadline = time.monotonic() + limit
-    while time.monotonic() < deadline:
-        job = c.get(f"/api/jobs/{job_id}").json()
-        if job["status"] in TERMINAL:
-            return job
-        time.sleep(0.05)
-    raise AssertionError(f"job {job_id} did not finish")
 
 
 @pytest.fixture(scope="module")
@@ -535,42 +520,9 @@ async function attack(target, jobId) {
 
 @pytest.fixture(scope="module")
 def live_server(tmp_path_factory: pytest.TempPathFactory):
-    import os
-    import socket
-    import subprocess
-    import sys
-
-    httpx = pytest.importorskip("httpx")
-    tmp = tmp_path_factory.mktemp("xorigin")
-    with socket.socket() as s:
-        s.bind(("127.0.0.1", 0))
-        port = int(s.getsockname()[1])
-    env = dict(os.environ)
-    src = str(Path(__file__).resolve().parents[1] / "src")
-    env["PYTHONPATH"] = os.pathsep.join([src, env.get("PYTHONPATH", "")]).rstrip(os.pathsep)
-    log = open(tmp / "server.log", "w+")
-    proc = subprocess.Popen([sys.executable, "-m", "sprayplan.cli", "serve", "--port", str(port),
-                             "--db", str(tmp / "web.db"), "--workers", "1", "--quiet"],
-                            stdout=log, stderr=subprocess.STDOUT, env=env)
-    url = f"http://127.0.0.1:{port}"
-    deadline = time.monotonic() + 60
-    while True:
-        try:
-            if httpx.get(url + "/api/health", timeout=1).status_code == 200:
-                break
-        except httpx.HTTPError:
-            pass
-        if proc.poll() is not None or time.monotonic() > deadline:
-            log.seek(0)
-            pytest.fail(f"sprayplan serve did not start: {log.read()}")
-        time.sleep(0.1)
-    yield url
-    proc.terminate()
-    try:
-        proc.wait(timeout=30)
-    except subprocess.TimeoutExpired:
-        proc.kill()
-    log.close()
+    pytest.importorskip("httpx")
+    with served(tmp_path_factory.mktemp("xorigin")) as url:
+        yield url
 
 
 @pytest.fixture()

@@ -797,18 +797,12 @@ def main(argv: Sequence[str] | None = None) -> int:
         return code
     except _Interrupted:
         return 130
-    except InputError as e:
-        print(f"sprayplan: error: {e.describe(flag)}", file=sys.stderr)
-        return 2
-    except InfeasibleError as e:
-        print(f"sprayplan: error: {e.describe(flag)}", file=sys.stderr)
-        return 3
     except PlanValidationError as e:
         print(f"sprayplan: internal error: {e}", file=sys.stderr)
         return 4
-    except SprayplanError as e:
+    except SprayplanError as e:  # bad input 2, an infeasible mission 3
         print(f"sprayplan: error: {e.describe(flag)}", file=sys.stderr)
-        return 2
+        return 3 if isinstance(e, InfeasibleError) else 2
     except KeyboardInterrupt:
         print("sprayplan: interrupted; nothing written", file=sys.stderr)
         return 130

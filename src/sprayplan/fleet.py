@@ -238,64 +238,57 @@ _OPEN_DRONE_LIST = ("https://raw.githubusercontent.com/dronetag/opendronelist/"
                     "047e9965f978525b68f798d6d6be47586cec68be/list.csv")
 _T40_T20P_MANUAL = "https://manualsfile.com/product/k3a4pgln6ks.html"
 
-PRESETS: dict[str, Preset] = {
-    "t40": Preset(
-        Drone(
-            name="DJI Agras T40",
-            preset="t40",
-            # "Hovering and spraying with full payload: 7 min (@30000 mAh & takeoff weight
-            # 90 kg)"; without payload 18 min (DJI T40 specs)
-            endurance=7 * 60.0,
-            # "Operation Box Capacity: Full load 40 L" (DJI T40 specs)
-            tank=40.0,
-            # the speed DJI quotes its 11 m spray width at: "flight speed 7 m/s" (T40 specs);
-            # the T40 flies faster in transit, sprayplan plans at this working speed
-            speed=7.0,
-            # assumption: a swap takes a minute or more; not a DJI figure
-            swap_time=60.0,
-            # assumption: flown like an ArduCopter at its default limits (WPNAV_ACCEL,
-            # WPNAV_JERK, WPNAV_SPEED_UP/DN, LAND_SPEED, RTL_*); not DJI figures
-            motion="vehicle",
-        ),
-        "DJI Agras T40: 40 L tank, 7 min hover at full load, 7 m/s working speed",
-        (_DJI_T40,),
+def _agras(key: str, name: str, *, endurance: float, tank: float, description: str,
+           sources: tuple[str, ...]) -> Preset:
+    """A DJI Agras preset: its own endurance and tank; the figures every model shares."""
+    drone = Drone(
+        name=name, preset=key, endurance=endurance, tank=tank,
+        # the speed DJI quotes the T40's 11 m spray width at: "flight speed 7 m/s" (T40
+        # specs); it flies faster in transit, sprayplan plans at this working speed.
+        # Assumption: the same for the T20P (the T40/T20P manual describes both aircraft as
+        # having similar functions and operations)
+        speed=7.0,
+        # assumption: a swap takes a minute or more; not a DJI figure
+        swap_time=60.0,
+        # assumption: flown like an ArduCopter at its default limits (WPNAV_ACCEL,
+        # WPNAV_JERK, WPNAV_SPEED_UP/DN, LAND_SPEED, RTL_*); not DJI figures
+        motion="vehicle",
+    )
+    return Preset(drone, description, sources)
+
+
+PRESETS: dict[str, Preset] = {p.drone.preset: p for p in (
+    _agras(
+        "t40", "DJI Agras T40",
+        # "Hovering and spraying with full payload: 7 min (@30000 mAh & takeoff weight
+        # 90 kg)"; without payload 18 min (DJI T40 specs)
+        endurance=7 * 60.0,
+        # "Operation Box Capacity: Full load 40 L" (DJI T40 specs)
+        tank=40.0,
+        description="DJI Agras T40: 40 L tank, 7 min hover at full load, 7 m/s working speed",
+        sources=(_DJI_T40,),
     ),
-    "t20p": Preset(
-        Drone(
-            name="DJI Agras T20P",
-            preset="t20p",
-            # 7 min endurance at 58 kg maximum takeoff weight (32 kg empty), per the open
-            # drone list; DJI's T20P sheet gives 7 min hovering with full spraying payload
-            endurance=7 * 60.0,
-            # 20 L spray tank: the T20P is type DJI-3WWDZ-20A (T40/T20P flight manual),
-            # DJI's 20-litre class
-            tank=20.0,
-            # assumption: same working speed as the T40 (the manual describes both
-            # aircraft as having similar functions and operations)
-            speed=7.0,
-            # assumption, as for the T40
-            swap_time=60.0,
-            motion="vehicle",
-        ),
-        "DJI Agras T20P: 20 L tank, 7 min hover at full load, 7 m/s working speed",
-        (_OPEN_DRONE_LIST, _T40_T20P_MANUAL),
+    _agras(
+        "t20p", "DJI Agras T20P",
+        # 7 min endurance at 58 kg maximum takeoff weight (32 kg empty), per the open
+        # drone list; DJI's T20P sheet gives 7 min hovering with full spraying payload
+        endurance=7 * 60.0,
+        # 20 L spray tank: the T20P is type DJI-3WWDZ-20A (T40/T20P flight manual),
+        # DJI's 20-litre class
+        tank=20.0,
+        description="DJI Agras T20P: 20 L tank, 7 min hover at full load, 7 m/s working speed",
+        sources=(_OPEN_DRONE_LIST, _T40_T20P_MANUAL),
     ),
-    "t40-empty": Preset(
-        Drone(
-            name="DJI Agras T40 (light load)",
-            preset="t40-empty",
-            # "Hovering without payload: 18 min (@30000 mAh & takeoff weight 50 kg)": an
-            # optimistic bound for light doses, where the tank is nearly empty all sortie
-            endurance=18 * 60.0,
-            tank=40.0,
-            speed=7.0,
-            swap_time=60.0,
-            motion="vehicle",
-        ),
-        "DJI Agras T40 with the no-payload hover time (18 min): an optimistic limit",
-        (_DJI_T40,),
+    _agras(
+        "t40-empty", "DJI Agras T40 (light load)",
+        # "Hovering without payload: 18 min (@30000 mAh & takeoff weight 50 kg)": an
+        # optimistic bound for light doses, where the tank is nearly empty all sortie
+        endurance=18 * 60.0,
+        tank=40.0,
+        description="DJI Agras T40 with the no-payload hover time (18 min): an optimistic limit",
+        sources=(_DJI_T40,),
     ),
-}
+)}
 
 
 def preset(key: str, /, **changes: Any) -> Drone:

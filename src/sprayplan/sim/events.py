@@ -16,7 +16,7 @@ from __future__ import annotations
 
 import json
 import math
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -45,22 +45,27 @@ class Event:
         return out
 
 
-def _number(text: str, what: str, field: str) -> float:
+def _read(text: str, convert: Callable[[str], Any], expected: str, field: str) -> Any:
+    """``convert(text)``; a text it refuses is an error "``expected``, got ``text``"."""
     try:
-        v = float(text)
+        return convert(text)
     except ValueError:
-        raise InputError(f"{what} must be a number, got {text!r}", field=field) from None
+        raise InputError(f"{expected}, got {text!r}", field=field) from None
+
+
+def _number(text: str, what: str, field: str, *, positive: bool = False) -> float:
+    """A finite number >= 0 (> 0 if ``positive``)."""
+    v = float(_read(text, float, f"{what} must be a number", field))
     if not math.isfinite(v):
         raise InputError(f"{what} must be finite, got {text!r}", field=field)
+    if v < 0 or (positive and v == 0):
+        raise InputError(f"{what} must be {'>' if positive else '>='} 0, got {v:g}", field=field)
     return v
 
 
 def _drone(text: str, m: int, field: str) -> int:
     """A drone as people number it (1..m) to its index."""
-    try:
-        k = int(text)
-    except ValueError:
-        raise InputError(f"drone must be an integer 1..{m}, got {text!r}", field=field) from None
+    k = int(_read(text, int, f"drone must be an integer 1..{m}", field))
     if not 1 <= k <= m:
         raise InputError(f"drone must be one of 1..{m}, got {k}", field=field)
     return k - 1
@@ -72,8 +77,6 @@ def parse_fail(spec: str, m: int) -> Event:
         raise InputError(f"expected DRONE@SECONDS, e.g. 1@120, got {spec!r}", field=Option("fail"))
     a, b = spec.split("@")
     t = _number(b, "time", Option("fail"))
-    if t < 0:
-        raise InputError(f"time must be >= 0, got {t:g}", field=Option("fail"))
     return Event(t, "fail", _drone(a, m, Option("fail")))
 
 
@@ -84,12 +87,8 @@ def parse_battery(spec: str, m: int) -> Event:
                          field=Option("battery_factor"))
     a, rest = spec.split("=")
     f_text, _, t_text = rest.partition("@")
-    factor = _number(f_text, "factor", Option("battery_factor"))
-    if factor <= 0:
-        raise InputError(f"factor must be > 0, got {factor:g}", field=Option("battery_factor"))
+    factor = _number(f_text, "factor", Option("battery_factor"), positive=True)
     t = _number(t_text, "time", Option("battery_factor")) if t_text else 0.0
-    if t < 0:
-        raise InputError(f"time must be >= 0, got {t:g}", field=Option("battery_factor"))
     return Event(t, "battery", _drone(a, m, Option("battery_factor")), factor)
 
 

@@ -24,30 +24,10 @@ def _output(plan: Plan, solver: dict[str, Any]) -> formats.Output:
 
 @dataclass(frozen=True)
 class ExportFormat:
-    """A registered plan format as the web offers it: its key, label, download suffix and
-    media type, and ``render(plan, solver)``, the download's bytes."""
+    """A registered plan format as the web offers it: the ``format`` (its key, label,
+    download suffix, media type), and ``render(plan, solver)``, the download's bytes."""
 
     format: Format
-
-    @property
-    def key(self) -> str:
-        return self.format.key
-
-    @property
-    def label(self) -> str:
-        return self.format.label
-
-    @property
-    def suffix(self) -> str:
-        return self.format.suffix
-
-    @property
-    def media_type(self) -> str:
-        return self.format.media_type
-
-    @property
-    def needs_geo(self) -> bool:
-        return self.format.needs_geo
 
     def render(self, plan: Plan, solver: dict[str, Any]) -> bytes:
         """The download of ``plan`` in this format."""

@@ -160,7 +160,7 @@ def router(web: WebState) -> APIRouter:
                 data = f.render(plan, row.solver)
             except SprayplanError as e:
                 raise ApiError(422, f"cannot export plan {plan_id} as {fmt}: {e}", "fmt") from None
-            media, name = f.media_type, stem + f.suffix
+            media, name = f.format.media_type, stem + f.format.suffix
         return Response(data, media_type=media,
                         headers={"Content-Disposition": f'attachment; filename="{name}"'})
 
@@ -204,7 +204,8 @@ def _stem(row: PlanRow) -> str:
 
 
 def format_dict(f: exports.ExportFormat) -> dict[str, Any]:
-    return {"key": f.key, "label": f.label, "suffix": f.suffix, "media_type": f.media_type}
+    fmt = f.format
+    return {"key": fmt.key, "label": fmt.label, "suffix": fmt.suffix, "media_type": fmt.media_type}
 
 
 def _sse(event: str, data: dict[str, Any]) -> str:
@@ -246,7 +247,7 @@ def _plan_out(row: PlanRow, full: bool) -> dict[str, Any]:
         out["solver"] = row.solver
         plan = plan_from_dict(body)[0]
         out.update(plan_summary(plan))
-        out["exports"] = [{**format_dict(f), "url": f"/api/plans/{row.id}/exports/{f.key}",
+        out["exports"] = [{**format_dict(f), "url": f"/api/plans/{row.id}/exports/{f.format.key}",
                            **_export_status(f, plan)} for f in exports.EXPORTS.values()]
         out["exports"].append({"key": "zip", "label": "All formats (zip)", "suffix": ".zip",
                                "media_type": "application/zip",
@@ -257,7 +258,7 @@ def _plan_out(row: PlanRow, full: bool) -> dict[str, Any]:
 
 def _export_status(f: exports.ExportFormat, plan: Plan) -> dict[str, Any]:
     """Whether the plan can be exported as ``f``, and why not."""
-    if f.needs_geo and plan.mission.geo is None:
+    if f.format.needs_geo and plan.mission.geo is None:
         return {"available": False,
                 "reason": "flight-software formats need a geo-referenced survey (lat/lon, or "
                           "x/y with a CRS), and this mission is in local metres"}
