@@ -100,13 +100,7 @@ def test_upload_plan_draw_download_fail(server: str, browser, tmp_path: Path) ->
     page.wait_for_selector("#upload-error:not([hidden])")
     assert "row 3" in page.inner_text("#upload-error") and "'y'" in page.inner_text("#upload-error")
 
-    trees = tmp_path / "trees.csv"
-    trees.write_text(CSV)
-    page.set_input_files("#file", str(trees))
-    page.fill("#base", "0,0,0")
-    page.fill("#drones", "3")
-    page.fill("#speed", "2")
-    page.click("#upload")
+    upload_form(page, tmp_path / "trees.csv", CSV, base="0,0,0", drones="3", speed="2")
     expect(page.locator("#mission-info")).to_contain_text("12 trees")
     assert page.locator("#map circle.target").count() == 12
     assert page.locator("#map rect.base").count() == 1
@@ -197,14 +191,8 @@ def test_preset_fleet_draws_each_sortie(server: str, browser, tmp_path: Path) ->
     page.select_option("#preset", "t40")
     assert page.input_value("#tank") == "40" and page.input_value("#speed") == "7"
     assert "T40" in page.inner_text("#preset-info")
-    trees = tmp_path / "trees.csv"
-    trees.write_text(CSV)
-    page.set_input_files("#file", str(trees))
-    page.fill("#base", "0,0,0")
-    page.fill("#drones", "2")
-    page.fill("#dose", "12")
-    page.fill("#swap-time", "75")
-    page.click("#upload")
+    upload_form(page, tmp_path / "trees.csv", CSV, base="0,0,0", drones="2", dose="12",
+                swap_time="75")
     expect(page.locator("#mission-info")).to_contain_text("2 × DJI Agras T40")
     assert page.input_value("#preset") == "t40" and page.input_value("#dose") == "12"
     page.select_option("#method", "greedy")
@@ -267,19 +255,11 @@ def test_geo_csv_to_downloaded_qgc_plan(server: str, browser, tmp_path: Path) ->
 
     from .geo_data import base_latlon, latlon_csv, survey
 
-    context = browser.new_context(accept_downloads=True)
-    context.route("**/*", lambda route: route.continue_() if route.request.url.startswith(server)
-                  else route.abort())
-    page = context.new_page()
+    context, page, _outside, _errors = local_page(browser, server, allow=(), accept_downloads=True)
     page.goto(server + "/")
     page.wait_for_selector("body[data-ready='1']")
-    trees = tmp_path / "orchard.csv"
-    trees.write_text(latlon_csv(survey(15, seed=5)))
-    page.set_input_files("#file", str(trees))
-    page.fill("#base", ",".join(f"{v:.9f}" for v in base_latlon()))
-    page.fill("#drones", "2")
-    page.fill("#speed", "3")
-    page.click("#upload")
+    upload_form(page, tmp_path / "orchard.csv", latlon_csv(survey(15, seed=5)),
+                base=",".join(f"{v:.9f}" for v in base_latlon()), drones="2", speed="3")
     expect(page.locator("#mission-info")).to_contain_text("15 trees")
     page.select_option("#method", "greedy")
     page.click("#plan")
@@ -298,6 +278,16 @@ def test_geo_csv_to_downloaded_qgc_plan(server: str, browser, tmp_path: Path) ->
             jsonschema.validate(doc, schema)
             assert doc["fileType"] == "Plan"
     context.close()
+
+
+def upload_form(page, path: Path, text: str, **fields: str) -> None:
+    """Upload ``text`` as the file ``path`` through the page's form, after filling each of
+    ``fields`` (the input's id, ``_`` for ``-``) with its value."""
+    path.write_text(text)
+    page.set_input_files("#file", str(path))
+    for key, value in fields.items():
+        page.fill(f"#{key.replace('_', '-')}", value)
+    page.click("#upload")
 
 
 def local_page(browser, server: str, allow: tuple[str, ...] = ("blob:", "data:"), **context_args):

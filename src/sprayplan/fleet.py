@@ -238,9 +238,10 @@ _OPEN_DRONE_LIST = ("https://raw.githubusercontent.com/dronetag/opendronelist/"
                     "047e9965f978525b68f798d6d6be47586cec68be/list.csv")
 _T40_T20P_MANUAL = "https://manualsfile.com/product/k3a4pgln6ks.html"
 
-def _agras(key: str, name: str, *, endurance: float, tank: float, description: str,
-           sources: tuple[str, ...]) -> Preset:
-    """A DJI Agras preset: its own endurance and tank; the figures every model shares."""
+def _agras(key: str, name: str, *, endurance: float, tank: float, sources: tuple[str, ...],
+           description: str | None = None) -> Preset:
+    """A DJI Agras preset: its own endurance and tank; the figures every model shares. The
+    description (None: its figures) is what people choose it by."""
     drone = Drone(
         name=name, preset=key, endurance=endurance, tank=tank,
         # the speed DJI quotes the T40's 11 m spray width at: "flight speed 7 m/s" (T40
@@ -254,6 +255,9 @@ def _agras(key: str, name: str, *, endurance: float, tank: float, description: s
         # WPNAV_JERK, WPNAV_SPEED_UP/DN, LAND_SPEED, RTL_*); not DJI figures
         motion="vehicle",
     )
+    if description is None:
+        description = (f"{name}: {tank:g} L tank, {endurance / 60:g} min hover at full load, "
+                       f"{drone.speed:g} m/s working speed")
     return Preset(drone, description, sources)
 
 
@@ -265,7 +269,6 @@ PRESETS: dict[str, Preset] = {p.drone.preset: p for p in (
         endurance=7 * 60.0,
         # "Operation Box Capacity: Full load 40 L" (DJI T40 specs)
         tank=40.0,
-        description="DJI Agras T40: 40 L tank, 7 min hover at full load, 7 m/s working speed",
         sources=(_DJI_T40,),
     ),
     _agras(
@@ -276,7 +279,6 @@ PRESETS: dict[str, Preset] = {p.drone.preset: p for p in (
         # 20 L spray tank: the T20P is type DJI-3WWDZ-20A (T40/T20P flight manual),
         # DJI's 20-litre class
         tank=20.0,
-        description="DJI Agras T20P: 20 L tank, 7 min hover at full load, 7 m/s working speed",
         sources=(_OPEN_DRONE_LIST, _T40_T20P_MANUAL),
     ),
     _agras(

@@ -300,18 +300,17 @@ def build_table(
             raise InputError(f"{label(k)}id {tid!r} already used on {there}", file=file,
                              row=row_of(k), field=names.get("id", "id"))
         seen[tid] = k
-    spray = None
-    if "spray_time" in has:
-        spray = np.array([
-            np.nan if str(records[k].get("spray_time") if records[k].get("spray_time") is not None
-                          else "").strip() == "" else num(k, "spray_time", allow_negative=False)
-            for k in range(n)])
-    dose = None
-    if "dose" in has:
-        dose = np.array([
-            np.nan if str(records[k].get("dose") if records[k].get("dose") is not None
-                          else "").strip() == "" else num(k, "dose", allow_negative=False)
-            for k in range(n)])
+
+    def optional(key: str) -> np.ndarray | None:
+        """A column of numbers >= 0 where a blank cell is NaN (the mission's default)."""
+        if key not in has:
+            return None
+        blank = [str(v if (v := records[k].get(key)) is not None else "").strip() == ""
+                 for k in range(n)]
+        return np.array([np.nan if blank[k] else num(k, key, allow_negative=False)
+                         for k in range(n)])
+
+    spray, dose = optional("spray_time"), optional("dose")
     radius = None
     if "crown_radius" in has and "crown_diameter" in has:
         raise InputError(f"both {names['crown_radius']} and {names['crown_diameter']}: give one",
