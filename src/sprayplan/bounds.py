@@ -305,6 +305,13 @@ def bounds(mission: Mission, deadline: float | None = None) -> dict[str, float]:
         values, complete = _CACHE[mission]
         if complete or deadline is not None:
             return dict(values)
+    from .solvers import large_field
+
+    if large_field(mission):  # no n x n matrix: the sparse sorties bound
+        from .large.bound import large_lower_bound
+
+        _CACHE[mission] = ({"large_sorties": large_lower_bound(mission)}, True)
+        return dict(_CACHE[mission][0])
     out = {"round_trip": farthest_round_trip(mission)}
     if mission.n <= 2000:  # dominated by the 1-tree below, and O(n^2) Python steps
         out["spanning_tree"] = spanning_tree_bound(mission)

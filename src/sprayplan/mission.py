@@ -31,6 +31,9 @@ from .geo import GeoRef
 from .heights import HeightModel, LegGeometry
 
 
+DENSE_MAX = 3000  # targets; larger fields never build an n x n matrix unless asked to
+
+
 def _readonly(a: np.ndarray) -> np.ndarray:
     a = np.array(a, dtype=np.float64, copy=True)
     a.setflags(write=False)
@@ -340,6 +343,16 @@ class Mission:
         out[a == b] = 0.0
         return out
 
+    def leg_times(self, drone: int, i: np.ndarray, j: np.ndarray) -> np.ndarray:
+        """``time_matrix(drone)[i, j]`` for node pairs: read from the matrix on fields of at
+        most ``DENSE_MAX`` targets (or when it is built), computed for the pairs alone on
+        larger ones, so no n x n matrix is built for them."""
+        i = np.asarray(i, dtype=np.int64)
+        j = np.asarray(j, dtype=np.int64)
+        if self.n <= DENSE_MAX or ("time", self.drones[drone].motion_key) in self._cache:
+            return self.time_matrix(drone)[i, j]
+        return np.asarray(self.leg_time(drone, i, j), dtype=np.float64)
+
     def time_matrix(self, drone: int = 0) -> np.ndarray:
         """Flight time in seconds between nodes (0 = base), shape (n + 1, n + 1), no spray time."""
         d = self.drones[drone]
@@ -420,8 +433,9 @@ class Mission:
 
     def round_trip_time(self, drone: int = 0) -> np.ndarray:
         """Working time of a sortie to each single target and back, shape (n,)."""
-        t = self.time_matrix(drone)
-        return t[0, 1:] + t[1:, 0] + self.hold_time
+        idx = np.arange(1, self.n + 1)
+        zero = np.zeros_like(idx)
+        return self.leg_times(drone, zero, idx) + self.leg_times(drone, idx, zero) + self.hold_time
 
     def round_trip_floor(self, drone: int = 0) -> np.ndarray:
         """A lower bound on the working time of any sortie of ``drone`` that visits each

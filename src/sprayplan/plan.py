@@ -139,9 +139,8 @@ class Plan:
         """(flight, spray) seconds of one sortie flown by ``drone``."""
         if not len(sortie):
             return 0.0, 0.0
-        t = self.mission.time_matrix(drone)
         nodes = np.concatenate([[0], np.asarray(sortie, dtype=np.int64) + 1, [0]])
-        flight = float(t[nodes[:-1], nodes[1:]].sum())
+        flight = float(self.mission.leg_times(drone, nodes[:-1], nodes[1:]).sum())
         spray = float(self.mission.hold_time[np.asarray(sortie, dtype=np.int64)].sum())
         return flight, spray
 
@@ -195,20 +194,19 @@ class Plan:
         sortie takes off ``swap_time`` after the previous one lands."""
         visits: list[Visit] = []
         for r in self.routes:
-            t_mat = self.mission.time_matrix(r.drone)
             swap = self.mission.drones[r.drone].swap_time
             clock = 0.0
             for si, s in enumerate(r.sorties):
                 if si:
                     clock += swap
-                prev = 0
+                nodes = np.concatenate([[0], np.asarray(s, dtype=np.int64) + 1, [0]])
+                legs = self.mission.leg_times(r.drone, nodes[:-1], nodes[1:]).tolist()
                 for q, tgt in enumerate(s):
-                    clock += float(t_mat[prev, tgt + 1])
+                    clock += float(legs[q])
                     dep = clock + float(self.mission.hold_time[tgt])
                     visits.append(Visit(r.drone, si, q, tgt, clock, dep))
                     clock = dep
-                    prev = tgt + 1
-                clock += float(t_mat[prev, 0])
+                clock += float(legs[len(s)])
         return visits
 
     def sortie_schedule(self) -> list[SortieTimes]:

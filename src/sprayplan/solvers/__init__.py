@@ -81,6 +81,18 @@ def _warm_missions() -> list[Mission]:
     return [single, sorties]
 
 
+def _warm_large() -> list[Mission]:
+    """Tiny uniform-fleet sortie missions for the large-field path (paper and vehicle)."""
+    from ..fleet import Drone
+
+    out = []
+    for motion in ("paper", "vehicle"):
+        d = Drone(speed=3.0, endurance=200.0, tank=1.5, swap_time=5.0, motion=motion)
+        out.append(Mission.build([0, 0, 0], np.array(_TINY, dtype=np.float64) * 3.0,
+                                 drones=[d, d], spray_time=1.0, dose=0.5))
+    return out
+
+
 def warm_up(method: str) -> None:
     """Compile (or load from numba's cache) every kernel a solve with ``method`` can reach,
     once per process, so that compilation does not eat into a solve's time limit: the
@@ -104,6 +116,17 @@ def warm_up(method: str) -> None:
             validate(result.plan)
         except Exception:  # best effort: the real solve reports any real problem
             log.debug("warm-up of %s failed", method, exc_info=True)
+    if mod.SORTIES == "search":  # the large-field path's kernels, on a tiny field
+        try:
+            from ..large.bound import sortie_bound
+            from ..large.solve import search as sparse_search
+
+            for tiny in _warm_large():
+                sparse_search(tiny, method=mod.NAME, stop=MaxIterations(4), seed=0,
+                              progress=None, initial=None)
+                sortie_bound(tiny)
+        except Exception:
+            log.debug("warm-up of the large-field path failed", exc_info=True)
     _WARM.add("bounds")
     took = time.perf_counter() - t0
     if took > 3.0:
@@ -153,6 +176,14 @@ def solve(
     return result
 
 
+def large_field(mission: Mission) -> bool:
+    """True when the sparse large-field path plans ``mission`` (large.py's threshold, a
+    uniform fleet with batteries or tanks)."""
+    from ..large import is_large
+
+    return is_large(mission) and mission.has_limits
+
+
 def _plan(mod: Any, mission: Mission, params: Any, stop: Stop | None, seed: int,
           progress: Progress | None, initial: Plan | None) -> Result:
     """The method's single-sortie search, then the sorties phase it takes."""
@@ -165,6 +196,11 @@ def _plan(mod: Any, mission: Mission, params: Any, stop: Stop | None, seed: int,
 
     if stop is None and hasattr(mod, "default_stop"):
         stop = mod.default_stop(mission, params)
+    if mod.SORTIES == "search" and large_field(mission):  # no n x n matrix: the sparse path
+        from ..large.solve import search as sparse_search
+
+        return sparse_search(mission, method=mod.NAME, stop=stop or MaxIterations(2000),
+                             seed=seed, progress=progress, initial=initial)
     return search.plan(mod.SORTIES, mission, method=mod.NAME, single=single, stop=stop,
                        seed=seed, progress=progress, initial=initial)
 

@@ -1,0 +1,123 @@
+"""Plain-Python twins of ``split_sparse.split_total`` and of ``cvrp``'s neighbourhood, for tests.
+
+``improving_move`` scans the same granular neighbourhood as ``cvrp.try_node`` on sorties
+held as plain lists, rebuilding each candidate's sorties explicitly: at a local optimum
+of the kernel it must find nothing.
+"""
+
+from __future__ import annotations
+
+import math
+
+
+def split_total(tour, legs, base, dose, limit, tank, swap, rtol):
+    """Least total work + swaps over the cuts of ``tour``; (total, sortie starts)."""
+    n = len(tour)
+    best = [math.inf] * (n + 1)
+    arg = [-1] * (n + 1)
+    best[0] = 0.0
+    lim = limit * (1 + rtol) + rtol
+    cap = tank * (1 + rtol) + rtol
+    for j in range(1, n + 1):
+        for i in range(j):
+            load = sum(dose[t] for t in tour[i:j])
+            work = base[tour[i]] + sum(legs[q] for q in range(i, j - 1)) + base[tour[j - 1]]
+            if load <= cap and work <= lim and best[i] + work + swap < best[j]:
+                best[j] = best[i] + work + swap
+                arg[j] = i
+    if not math.isfinite(best[n]):
+        return math.inf, []
+    starts = []
+    e = n
+    while e > 0:
+        e = arg[e]
+        starts.append(e)
+    return best[n], starts[::-1]
+
+
+def _leg(a, b, near, ncost, base):
+    """Cost of a leg between targets (None = the base); None when unknown."""
+    if a is None and b is None:
+        return 0.0
+    if a is None:
+        return float(base[b])
+    if b is None:
+        return float(base[a])
+    if a == b:
+        return 0.0
+    for q, v in enumerate(near[a]):
+        if v == b:
+            return float(ncost[a][q])
+    for q, v in enumerate(near[b]):
+        if v == a:
+            return float(ncost[b][q])
+    return None
+
+
+def sortie_work(s, near, ncost, base):
+    """Work of one sortie (a list of targets), or None when some leg is unknown."""
+    if not s:
+        return 0.0
+    nodes = [None, *s, None]
+    total = 0.0
+    for a, b in zip(nodes[:-1], nodes[1:]):
+        c = _leg(a, b, near, ncost, base)
+        if c is None:
+            return None
+        total += c
+    return total
+
+
+def _value(sorties, near, ncost, base, dose, limit, tank, swap, rtol):
+    total = 0.0
+    for s in sorties:
+        w = sortie_work(s, near, ncost, base)
+        if w is None:
+            return None
+        if s:
+            if w > limit * (1 + rtol) + rtol or sum(dose[t] for t in s) > tank * (1 + rtol) + rtol:
+                return None
+            total += w + swap
+    return total
+
+
+def improving_move(sorties, near, ncost, base, dose, limit, tank, swap, rtol=1e-9):
+    """The first (kind, u, v) move of the granular neighbourhood that lowers total work +
+    swaps, or None. ``sorties``: lists of targets."""
+    where = {t: (r, q) for r, s in enumerate(sorties) for q, t in enumerate(s)}
+    now = _value(sorties, near, ncost, base, dose, limit, tank, swap, rtol)
+    assert now is not None
+    for u in sorted(where):
+        for v in near[u]:
+            if v < 0:
+                continue
+            ru, qu = where[u]
+            rv, qv = where[v]
+            cands = []
+            for side in (0, 1):  # relocate u after / before v
+                new = [list(s) for s in sorties]
+                new[ru].remove(u)
+                at = new[rv].index(v) + (1 - side)
+                new[rv].insert(at, u)
+                if new != sorties:
+                    cands.append(("relocate", new))
+            if ru != rv:
+                new = [list(s) for s in sorties]
+                new[ru][qu], new[rv][qv] = v, u
+                cands.append(("swap", new))
+                new = [list(s) for s in sorties]
+                a, b = sorties[ru], sorties[rv]
+                new[ru] = a[:qu + 1] + b[qv:]
+                new[rv] = b[:qv] + a[qu + 1:]
+                cands.append(("2-opt*", new))
+            else:
+                new = [list(s) for s in sorties]
+                lo, hi = (qu + 1, qv) if qu < qv else (qv, qu - 1)
+                if hi > lo:
+                    new[ru][lo:hi + 1] = new[ru][lo:hi + 1][::-1]
+                    cands.append(("2-opt", new))
+            for kind, new in cands:
+                val = _value(new, near, ncost, base, dose, limit, tank, swap, rtol)
+                if val is not None and val < now - 1e-7:
+                    return kind, u, v
+    return None

@@ -1,0 +1,183 @@
+"""A lower bound on the makespan of tank- and battery-limited sorties, in O(n k) memory.
+
+Horizontally a drone flies at most v1 (its mission speed) on every leg but the return to
+the base, and at most v2 >= v1 on that (RTL_SPEED under the vehicle model). A leg of
+horizontal length h then takes h / v + its *excess* x >= 0 (for the vehicle model, the
+stops' S-curves and delays). A sortie R flies a take-off leg, |R| - 1 legs between its
+targets and a return leg; their horizontal lengths close a polygon through the base and
+R's farthest target (horizontally ``far``), so its flight time is at least
+
+    far (1 / v1 + 1 / v2) + x_first + x_land + (excess of the legs between targets)
+
+with x_first / x_land the least excess of any take-off / return leg. A leg out of target
+i to another target has excess at least xo_i: exact over i's neighbour list, and for the
+targets beyond it (all at least ``radius[i]`` away in 3D) a floor from the leg model
+(``far_floors``). ``far`` is at least any weighted mean over R of the targets' distances
+with weights summing to at most 1 per sortie: dose / tank (the tank) or (hold + least
+out-leg time) / (limit - least take-off leg) (the battery): a Haimovich-Rinnooy Kan
+radial bound. Summed over sorties this bounds the total work W; with
+S >= max(litres / tank, W / limit) sorties the makespan is at least (W + (S - m) swap) / m.
+The plain degree bound (hold + least out-leg of every target + S least take-offs) is
+taken when larger.
+
+``far_floors`` rests on one property of the leg model, which tests check on a grid: a
+leg's time does not drop when its horizontal length or its height change grows.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Callable
+
+import numpy as np
+
+from .. import motion as vehicle_motion
+from ..mission import Mission
+from .costs import neighbours, pair_times, top_speed
+
+
+def _leg_model(mission: Mission, drone: int) -> Callable[..., np.ndarray] | None:
+    """Time of a straight leg between two targets from (horizontal, climb, descent), or
+    None under a height model (legs then depend on the crowns under them)."""
+    if mission.heights is not None:
+        return None
+    d = mission.drones[drone]
+    if d.flies_vehicle:
+        p = d.vehicle
+        assert p is not None
+
+        def vehicle(h: np.ndarray, up: np.ndarray, dn: np.ndarray) -> np.ndarray:
+            with np.errstate(divide="ignore", invalid="ignore"):
+                return np.asarray(vehicle_motion.leg_time(p, d.speed, h, up, dn, straight=True))
+        return vehicle
+
+    def paper(h: np.ndarray, up: np.ndarray, dn: np.ndarray) -> np.ndarray:
+        if not d.vertical_model:
+            return np.sqrt(h * h + (up - dn) ** 2) / d.speed
+        return h / d.speed + up / (d.climb_speed or d.speed) + dn / (d.descent_speed or d.speed)
+    return paper
+
+
+def far_floors(mission: Mission, drone: int, radii: np.ndarray, longest: float,
+               v1: np.ndarray, cells: int = 96, angles: int = 24) -> tuple[np.ndarray, np.ndarray]:
+    """For each radius R, floors on the time (n,) and on the excess t - h / v (n, len(v1))
+    for each speed in ``v1``, of every leg between two targets at a 3D distance L in
+    [R, ``longest``].
+
+    Lengths are cut geometrically and directions (elevation angle, up or down) evenly into
+    cells; in a cell [L0, L1] x [a0, a1] a leg is at least L0 cos a1 long horizontally (at
+    most L1 cos a0) and changes height by at least L0 sin a0, so (the model being monotone
+    in both) it takes at least f(L0 cos a1, L0 sin a0). Without a leg model (a height
+    model) the time floor is R / top speed and the excess floor 0."""
+    radii = np.asarray(radii, dtype=np.float64)
+    f = _leg_model(mission, drone)
+    time_floor = radii / top_speed(mission, drone)
+    v1 = np.atleast_1d(np.asarray(v1, dtype=np.float64))
+    excess = np.zeros((radii.shape[0], v1.shape[0]))
+    positive = radii[radii > 0]
+    if f is None or positive.size == 0 or longest <= 0:
+        return time_floor, excess
+    lo = float(positive.min())
+    hi = max(float(longest) * (1 + 1e-9), lo * (1 + 1e-6))
+    edges = np.geomspace(lo, hi, cells + 1)
+    a = np.linspace(0.0, 0.5 * math.pi, angles + 1)
+    l0 = edges[:-1, None]
+    h = l0 * np.cos(a[None, 1:])
+    h[:, -1] = 0.0  # a vertical leg has no horizontal part (cos(pi / 2) is not 0 in floats)
+    dz = l0 * np.sin(a[None, :-1])
+    zero = np.zeros_like(h)
+    t = np.minimum(f(h, dz, zero), f(h, zero, dz))  # climbing or descending
+    h_most = edges[1:, None] * np.cos(a[None, :-1])
+    cell_t = t.min(axis=1)
+    cell_x = (t[:, :, None] - h_most[:, :, None] / v1[None, None, :]).min(axis=1)
+    suffix_t = np.minimum.accumulate(cell_t[::-1])[::-1]  # legs at least edges[g] long
+    suffix_x = np.maximum(np.minimum.accumulate(cell_x[::-1], axis=0)[::-1], 0.0)
+    g = np.searchsorted(edges, radii, side="right") - 1  # the last edge <= R
+    ok = (radii > 0) & (g >= 0) & (radii <= hi)
+    gi = np.minimum(g[ok], cells - 1)
+    time_floor[ok] = np.maximum(time_floor[ok], suffix_t[gi])
+    excess[ok] = suffix_x[gi]
+    return time_floor, excess
+
+
+def speeds(mission: Mission, drone: int) -> tuple[float, float]:
+    """(v1, v2): the top horizontal speed on legs to targets, and on legs to the base."""
+    d = mission.drones[drone]
+    v1 = float(d.speed)
+    if d.flies_vehicle and d.end == "rtl":
+        assert d.vehicle is not None
+        return v1, max(v1, float(d.vehicle.rtl_speed))
+    return v1, v1
+
+
+def _ceil(x: float) -> int:
+    return max(1, math.ceil(x - 1e-9 * max(1.0, abs(x))))
+
+
+SCALES = (1.0, 1.25, 1.5, 2.0, 3.0, 5.0)  # speeds v / v1 tried in the decomposition
+
+
+def sortie_bound(mission: Mission, k: int = 16) -> dict[str, float]:
+    """The parts of the bound (see the module doc) for a uniform fleet: ``total_work`` W,
+    ``sorties`` S, ``farthest`` (the hardest single target's sortie) and ``makespan``.
+
+    The decomposition t = h / v + excess holds for any v at least the top horizontal
+    speed; a higher v moves time from the radial part into the excess, so the bound is
+    the best over ``SCALES``."""
+    d = mission.drones[0]
+    n, m = mission.n, mission.m
+    pts = np.asarray(mission.flight_points)
+    near, radius = neighbours(mission, k)
+    kk = near.shape[1]
+    v1, v2 = speeds(mission, 0)
+    rows = np.repeat(np.arange(1, n + 1), kk)
+    cols = near.ravel() + 1
+    leg = np.minimum(pair_times(mission, 0, rows, cols),
+                     pair_times(mission, 0, cols, rows)).reshape(n, kk)
+    flat = np.hypot(*(pts[cols, :2] - pts[rows, :2]).T).reshape(n, kk)
+    tgt = np.arange(1, n + 1)
+    zero = np.zeros(n, dtype=np.int64)
+    up = pair_times(mission, 0, zero, tgt)  # take-off legs
+    home = pair_times(mission, 0, tgt, zero)  # return legs
+    h0 = np.hypot(*(pts[1:, :2] - pts[0, :2]).T)
+    span = float(np.linalg.norm(np.ptp(pts[1:], axis=0)))
+    scales = np.asarray(SCALES)
+    far_t, far_x = far_floors(mission, 0, radius, span, v1 * scales)
+    hold = np.asarray(mission.hold_time)
+    first = float(up.min())
+    inter = np.minimum(leg.min(axis=1), far_t)  # least leg out of i to another target
+    out_time = np.minimum(inter, home)
+    limit = d.sortie_limit
+    tank_w = mission.dose / d.tank if d.tank is not None and d.tank > 0 else None
+    lim_w = (hold + out_time) / (limit - first) if limit is not None and limit > first else None
+    mean = [float(np.dot(w, h0)) for w in (tank_w, lim_w) if w is not None]
+    reach = max(mean, default=float(h0.max()))  # sum over sorties of `far`, at least
+    # (total over targets, per sortie) pairs; each is a valid bound on the flight work
+    parts: list[tuple[float, float]] = [
+        (float(inter.sum()), first + float(home.min()) - float(inter.max())),
+        (float(out_time.sum()), first)]
+    for c, sc in enumerate(scales):
+        xo = np.maximum(np.minimum((leg - flat / (v1 * sc)).min(axis=1), far_x[:, c]), 0.0)
+        x_first = max(float((up - h0 / (v1 * sc)).min()), 0.0)
+        x_land = max(float((home - h0 / (v2 * sc)).min()), 0.0)
+        radial = reach * (1.0 / (v1 * sc) + 1.0 / (v2 * sc))
+        # the legs out of R's targets: each at least xo_i, but the last is the return
+        # (at least x_land): sum xo - max xo + x_land, or sum min(xo_i, x_land)
+        parts.append((float(xo.sum()) + radial, x_first + x_land - float(xo.max())))
+        parts.append((float(np.minimum(xo, x_land).sum()) + radial, x_first))
+    need = _ceil(mission.total_dose / d.tank) if d.tank else 1
+    work = 0.0
+    for _ in range(3):  # S and W bound each other
+        work = float(hold.sum()) + max(a + need * b for a, b in parts)
+        if limit is not None and limit > 0:
+            need = max(need, _ceil(work / limit))
+    farthest = float((hold + up + home).max()) if mission.heights is None and \
+        not d.flies_vehicle else float((hold + h0 * (1.0 / v1 + 1.0 / v2)).max())
+    makespan = max((work + max(0, need - m) * d.swap_time) / m, farthest)
+    return {"total_work": float(work), "sorties": float(need), "farthest": float(farthest),
+            "makespan": float(makespan)}
+
+
+def large_lower_bound(mission: Mission) -> float:
+    """The sparse sorties bound on the makespan (uniform fleet)."""
+    return sortie_bound(mission)["makespan"]

@@ -1,0 +1,277 @@
+"""The sparse sorties search for large fields (no n x n matrix anywhere).
+
+1. A giant tour: the targets in Hilbert-curve order (local, and O(n log n)).
+2. Cut into sorties by the least total work + swaps (``_kernels/split_sparse.py``).
+3. Target moves between sorties (relocate, swap, 2-opt*, 2-opt; ``_kernels/cvrp.py``),
+   then, until the stop fires, ruin-and-recreate around a random target followed by the
+   same local search, kept when the total work + swaps does not grow.
+4. The sorties assigned to drones by the makespan scheduler (``sorties/schedule.py``).
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+
+from .._kernels import cvrp
+from .._kernels.split_sparse import split_total
+from ..errors import InfeasibleError
+from ..mission import Mission
+from ..plan import Plan
+from ..solvers.base import Progress, ProgressEvent, Result, Stop
+from ..sorties.schedule import assign, loads
+from .costs import SparseCosts, sparse_costs
+
+# the kernels, typed loosely: they take the solution's arrays splatted
+local_search: Any = cvrp.local_search
+rebuild: Any = cvrp.rebuild
+ruin_recreate: Any = cvrp.ruin_recreate
+RTOL = 1e-9
+K = 16  # neighbours per target
+SCHEDULE_EVERY = 50  # iterations between schedules of an improved solution
+
+
+def hilbert_order(xy: np.ndarray, bits: int = 16) -> np.ndarray:
+    """Indices of the points ``xy`` (n, 2) along a Hilbert curve over their bounding box."""
+    lo = xy.min(axis=0)
+    span = float(max(np.ptp(xy[:, 0]), np.ptp(xy[:, 1]), 1e-12))
+    side = (1 << bits) - 1
+    x = np.minimum(((xy[:, 0] - lo[0]) / span * side).astype(np.int64), side)
+    y = np.minimum(((xy[:, 1] - lo[1]) / span * side).astype(np.int64), side)
+    d = np.zeros(len(xy), dtype=np.int64)
+    s = 1 << (bits - 1)
+    while s > 0:
+        rx = ((x & s) > 0).astype(np.int64)
+        ry = ((y & s) > 0).astype(np.int64)
+        d += s * s * ((3 * rx) ^ ry)
+        flip = ry == 0
+        swap_xy = flip & (rx == 1)
+        x = np.where(swap_xy, side - x, x)
+        y = np.where(swap_xy, side - y, y)
+        x, y = np.where(flip, y, x), np.where(flip, x, y)
+        s >>= 1
+    return np.argsort(d, kind="stable")
+
+
+@dataclass
+class Sortied:
+    """A solution in the kernels' linked form (see _kernels/cvrp.py)."""
+
+    n: int
+    succ: np.ndarray
+    pred: np.ndarray
+    route: np.ndarray
+    pos: np.ndarray
+    legc: np.ndarray
+    cumw: np.ndarray
+    cuml: np.ndarray
+    rwork: np.ndarray
+    rload: np.ndarray
+    rsize: np.ndarray
+
+    def arrays(self) -> tuple[np.ndarray, ...]:
+        return (self.succ, self.pred, self.route, self.pos, self.legc, self.cumw, self.cuml,
+                self.rwork, self.rload, self.rsize)
+
+    def copy(self) -> Sortied:
+        return Sortied(self.n, *(a.copy() for a in self.arrays()))
+
+    def sorties(self) -> list[list[int]]:
+        out = []
+        for r in range(len(self.rwork)):
+            d = self.n + r
+            x = int(self.succ[d])
+            s = []
+            while x != d:
+                s.append(x)
+                x = int(self.succ[x])
+            if s:
+                out.append(s)
+        return out
+
+    def objective(self, swap: float) -> float:
+        return float(self.rwork.sum() + swap * np.count_nonzero(self.rsize))
+
+
+def linked(n: int, sorties: list[list[int]], spare: int) -> Sortied:
+    """The linked form of ``sorties`` over n targets with ``spare`` empty sorties (its
+    bookkeeping still to be built by ``_rebuild_all``)."""
+    slots = len(sorties) + spare
+    size = n + slots
+    succ = np.arange(size, dtype=np.int64)
+    for r, s in enumerate(sorties):
+        d = n + r
+        chain = [d, *s, d]
+        for a, b in zip(chain[:-1], chain[1:]):
+            succ[a] = b
+    sol = Sortied(n, succ, np.arange(size, dtype=np.int64), np.zeros(size, dtype=np.int64),
+                  np.zeros(size, dtype=np.int64), np.zeros(size), np.zeros(size),
+                  np.zeros(size), np.zeros(slots), np.zeros(slots),
+                  np.zeros(slots, dtype=np.int64))
+    return sol
+
+
+def _rebuild_all(sol: Sortied, dose: np.ndarray, near: np.ndarray, ncost: np.ndarray,
+                 base: np.ndarray) -> None:
+    for r in range(len(sol.rwork)):
+        rebuild(r, sol.n, sol.succ, sol.pred, sol.route, sol.pos, sol.legc, sol.cumw, sol.cuml,
+                sol.rwork, sol.rload, sol.rsize, dose, near, ncost, base)
+
+
+def with_legs(sc: SparseCosts, pairs: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Neighbour lists widened by one column that holds the legs ``pairs`` (m, 2) the
+    lists miss (target ids), so the kernels know them: (near, cost)."""
+    near = np.asarray(sc.near)
+    n = near.shape[0]
+    a, b = pairs[:, 0], pairs[:, 1]
+    known = (near[a] == b[:, None]).any(axis=1) | (near[b] == a[:, None]).any(axis=1)
+    a, b = a[~known], b[~known]
+    extra = np.full((n, 2), -1, dtype=np.int64)
+    cost = np.zeros((n, 2))
+    fill = np.zeros(n, dtype=np.int64)
+    for x, y in zip(a.tolist(), b.tolist()):
+        if fill[x] < 2:
+            extra[x, fill[x]] = y
+            fill[x] += 1
+        elif fill[y] < 2:
+            extra[y, fill[y]] = x
+            fill[y] += 1
+    rows, cols = np.nonzero(extra >= 0)
+    if rows.size:
+        cost[rows, cols] = sc.legs(rows, extra[rows, cols])
+    return (np.ascontiguousarray(np.concatenate([near, extra], axis=1)),
+            np.ascontiguousarray(np.concatenate([np.asarray(sc.cost), cost], axis=1)))
+
+
+@dataclass(frozen=True)
+class Limits:
+    limit: float
+    tank: float
+    swap: float
+
+
+def fleet_limits(mission: Mission) -> Limits:
+    d = mission.drones[0]
+    return Limits(math.inf if d.sortie_limit is None else float(d.sortie_limit),
+                  math.inf if d.tank is None else float(d.tank), float(d.swap_time))
+
+
+def split_giant(sc: SparseCosts, tour: np.ndarray, lim: Limits) -> list[list[int]]:
+    """The giant tour cut into sorties (least total work + swaps)."""
+    legs = sc.legs(tour[:-1], tour[1:]) if len(tour) > 1 else np.zeros(0)
+    dose = np.asarray(sc.mission.dose, dtype=np.float64)
+    value, starts = split_total(tour, np.ascontiguousarray(legs), np.asarray(sc.base), dose,
+                                lim.limit, lim.tank, lim.swap, RTOL)
+    if not math.isfinite(value):
+        raise InfeasibleError("no split of the field into sorties fits the drones' endurance "
+                              "and tanks; check the fleet")
+    bounds = [*starts.tolist(), len(tour)]
+    return [tour[a:b].tolist() for a, b in zip(bounds[:-1], bounds[1:])]
+
+
+def schedule(sol: Sortied, m: int, lim: Limits) -> tuple[float, list[list[list[int]]]]:
+    """(makespan, sorties per drone): the makespan schedule of the sorties' costs."""
+    sorties, dur = [], []
+    for r in range(len(sol.rwork)):
+        if sol.rsize[r]:
+            d = sol.n + r
+            x, s = int(sol.succ[d]), []
+            while x != d:
+                s.append(x)
+                x = int(sol.succ[x])
+            sorties.append(s)
+            dur.append(float(sol.rwork[r]))
+    groups = assign(dur, m, lim.swap)
+    span = max(loads(dur, groups, lim.swap))
+    return span, [[sorties[i] for i in g] for g in groups]
+
+
+def search(mission: Mission, *, method: str, stop: Stop, seed: int,
+           progress: Progress | None, initial: Plan | None = None) -> Result:
+    """Plan a large uniform-fleet mission with sorties; see the module doc. ``initial``
+    (a plan of this mission) replaces steps 1-2: its sorties are the start."""
+    t0 = time.perf_counter()
+    rng = np.random.default_rng(seed)
+    mission.check_feasible()
+    lim = fleet_limits(mission)
+    sc = sparse_costs(mission, 0, K)
+    n = mission.n
+    if initial is not None:
+        sorties = [list(x) for r in initial.routes for x in r.sorties if len(x)]
+    else:
+        tour = hilbert_order(np.asarray(mission.flight_points[1:, :2])).astype(np.int64)
+        sorties = split_giant(sc, tour, lim)
+    pairs = np.asarray([(a, b) for s in sorties for a, b in zip(s[:-1], s[1:])],
+                       dtype=np.int64).reshape(-1, 2)
+    near, ncost = with_legs(sc, pairs)
+    dose = np.ascontiguousarray(np.asarray(mission.dose, dtype=np.float64))
+    base = np.asarray(sc.base)
+    spare = max(8, len(sorties) // 10)
+    sol = linked(n, sorties, spare)
+    _rebuild_all(sol, dose, near, ncost, base)
+    args = (dose, near, ncost, base, lim.limit, lim.tank, lim.swap, RTOL)
+    order = rng.permutation(n).astype(np.int64)
+    local_search(order, 50 * n, n, *sol.arrays(), *args)
+    value = sol.objective(lim.swap)
+    best = sol.copy()
+    kept = schedule(best, mission.m, lim)  # the best schedule seen (by its makespan)
+    history = [(time.perf_counter() - t0, kept[0])]
+    last_report = time.perf_counter()
+    touched = np.empty(64, dtype=np.int64)
+    iteration = 0
+    fresh = False  # a better total since the last schedule
+    while not stop(history[-1][1]):
+        iteration += 1
+        trial = best.copy()
+        size = int(rng.integers(5, 41))
+        if touched.shape[0] < size:
+            touched = np.empty(size, dtype=np.int64)
+        removed, back = ruin_recreate(int(rng.integers(0, 2**31 - 1)), size, n,
+                                      *trial.arrays(), *args, touched)
+        if back < removed:
+            continue
+        local_search(_around(touched[:back], near), 10 * size, n, *trial.arrays(), *args)
+        v = trial.objective(lim.swap)
+        if v <= value * (1 + 1e-12):
+            better = v < value * (1 - 1e-12)
+            value, best = v, trial
+            if np.count_nonzero(best.rsize == 0) < 2:  # keep empty sorties for the ruin
+                best = linked(n, best.sorties(), spare)
+                _rebuild_all(best, dose, near, ncost, base)
+            if better:
+                fresh = True
+        if fresh and iteration % SCHEDULE_EVERY == 0:  # by count: same seed, same plan
+            fresh = False
+            got = schedule(best, mission.m, lim)
+            now = time.perf_counter()
+            if got[0] < kept[0] * (1 - 1e-12):
+                kept = got
+                history.append((now - t0, got[0]))
+            if now - last_report >= 0.5:
+                last_report = now
+                if progress is not None:
+                    progress(ProgressEvent(method, iteration, now - t0, history[-1][1],
+                                           stop.fraction()))
+    got = schedule(best, mission.m, lim)
+    if got[0] < kept[0] * (1 - 1e-12):
+        kept = got
+        history.append((time.perf_counter() - t0, got[0]))
+    per_drone = kept[1]
+    plan = Plan.from_sorties(mission, per_drone)
+    return Result(plan=plan, method=method, seed=seed, runtime=0.0, iterations=iteration,
+                  history=history, stats={"phase": "large-field sorties",
+                                          "sorties": sum(len(s) for s in per_drone),
+                                          "total_work": value})
+
+
+def _around(targets: np.ndarray, near: np.ndarray) -> np.ndarray:
+    """The targets and their neighbours, each once, in a fixed order."""
+    k = min(near.shape[1], 8)
+    rows = near[targets, :k].ravel()
+    ids = np.concatenate([targets, rows[rows >= 0]])
+    _, first = np.unique(ids, return_index=True)
+    return np.ascontiguousarray(ids[np.sort(first)])

@@ -1,0 +1,300 @@
+"""The large-field path: sparse costs equal the dense ones, its kernels against their
+twins, the scheduler, the sorties bound against brute-force optima, and solve()'s
+dispatch (no n x n matrix built)."""
+
+from __future__ import annotations
+
+import itertools
+import math
+
+import numpy as np
+import pytest
+
+import sprayplan.large as large
+from sprayplan import motion as vehicle_motion
+from sprayplan._kernels import reference_large as ref
+from sprayplan._kernels.cvrp import local_search, ruin_recreate
+from sprayplan._kernels.split_sparse import split_total
+from sprayplan.fleet import Drone
+from sprayplan.heights import HeightModel
+from sprayplan.large.bound import sortie_bound
+from sprayplan.large.costs import pair_costs, pair_lower_times, sparse_costs
+from sprayplan.large.solve import Sortied, _rebuild_all, linked, with_legs
+from sprayplan.mission import Mission
+from sprayplan.sorties.schedule import assign, loads, lpt
+
+MODELS = [
+    ("paper", {}),
+    ("paper", {"climb_speed": 1.5, "descent_speed": 2.5}),
+    ("vehicle", {}),
+]
+
+
+def field(n: int, seed: int, *, motion: str = "paper", heights: bool = False, m: int = 2,
+          endurance: float | None = 400.0, tank: float | None = 3.0, **drone: float) -> Mission:
+    rng = np.random.default_rng(seed)
+    pts = np.column_stack([rng.uniform(-40, 40, (n, 2)), rng.uniform(0, 4, n)])
+    d = Drone(speed=4.0, endurance=endurance, tank=tank, swap_time=7.0, motion=motion,
+              **drone)
+    return Mission.build([0, 0, 0], pts, drones=[d] * m, spray_time=rng.uniform(0, 3, n),
+                         dose=rng.uniform(0.2, 0.8, n),
+                         heights=HeightModel() if heights else None)
+
+
+@pytest.mark.parametrize("motion,extra", MODELS)
+@pytest.mark.parametrize("heights", [False, True])
+def test_sparse_costs_equal_the_dense_matrix(motion, extra, heights):
+    mis = field(70, 1, motion=motion, heights=heights, **extra)
+    sc = sparse_costs(mis, 0, k=9)
+    dense = mis.cost_matrix(0)
+    rows = np.arange(mis.n)[:, None]
+    assert np.array_equal(sc.cost, dense[rows + 1, sc.near + 1])
+    assert np.array_equal(sc.base, dense[0, 1:])
+    a, b = np.array([0, 3, 5, 0, 7]), np.array([4, 0, 5, 9, 2])
+    assert np.array_equal(pair_costs(mis, 0, a, b), dense[a, b])
+    assert np.array_equal(pair_lower_times(mis, 0, a, b), mis.lower_time_matrix(0)[a, b])
+    # the neighbour lists are the k nearest flight points, without the target itself
+    pts = mis.flight_points[1:]
+    d = np.linalg.norm(pts[:, None] - pts[None], axis=2)
+    np.fill_diagonal(d, np.inf)
+    kth = np.sort(d, axis=1)[:, 8]
+    assert np.allclose(sc.radius, kth)
+    assert not np.any(sc.near == np.arange(mis.n)[:, None])
+
+
+def test_leg_times_skip_the_matrix_on_large_fields(monkeypatch):
+    import sprayplan.mission as mission_mod
+
+    mis = field(30, 2, motion="vehicle")
+    dense = mis.time_matrix(0)
+    fresh = field(30, 2, motion="vehicle")
+    monkeypatch.setattr(mission_mod, "DENSE_MAX", 10)
+    a, b = np.array([0, 1, 2, 9]), np.array([5, 0, 3, 9])
+    assert np.array_equal(fresh.leg_times(0, a, b), dense[a, b])
+    assert np.array_equal(fresh.round_trip_time(0), mis.round_trip_time(0))
+    assert not any(isinstance(k, tuple) and k[0] in ("time", "cost") for k in fresh._cache)
+
+
+def _all_cuts(tour, legs, base, dose, limit, tank, swap):
+    n = len(tour)
+    best = math.inf
+    for mask in range(1 << (n - 1)):
+        cuts = [0] + [q + 1 for q in range(n - 1) if mask >> q & 1] + [n]
+        total = 0.0
+        for a, b in zip(cuts[:-1], cuts[1:]):
+            w = base[tour[a]] + sum(legs[a:b - 1]) + base[tour[b - 1]]
+            if w > limit * (1 + 1e-9) + 1e-9 or sum(dose[t] for t in tour[a:b]) > tank + 1e-9:
+                total = math.inf
+                break
+            total += w + swap
+        best = min(best, total)
+    return best
+
+
+@pytest.mark.parametrize("seed", range(6))
+def test_split_total_is_optimal_and_matches_its_twin(seed):
+    rng = np.random.default_rng(seed)
+    n = 9
+    tour = rng.permutation(n).astype(np.int64)
+    legs = rng.uniform(1, 5, n - 1)
+    base = rng.uniform(3, 9, n)
+    dose = rng.uniform(0.1, 1.0, n)
+    limit, tank, swap = float(rng.uniform(18, 30)), 2.0, float(rng.uniform(0, 6))
+    value, starts = split_total(tour, legs, base, dose, limit, tank, swap, 1e-9)
+    tv, ts = ref.split_total(tour.tolist(), legs, base, dose, limit, tank, swap, 1e-9)
+    assert value == pytest.approx(tv, rel=1e-12)
+    assert starts.tolist() == ts
+    assert value == pytest.approx(_all_cuts(tour, legs, base, dose, limit, tank, swap), rel=1e-12)
+
+
+def _solution(mis: Mission, k: int, seed: int) -> tuple[Sortied, tuple, list[list[int]]]:
+    rng = np.random.default_rng(seed)
+    sc = sparse_costs(mis, 0, k=k)
+    order = rng.permutation(mis.n)
+    sorties = [order[i:i + 3].tolist() for i in range(0, mis.n, 3)]
+    pairs = np.asarray([(a, b) for s in sorties for a, b in zip(s[:-1], s[1:])]).reshape(-1, 2)
+    near, ncost = with_legs(sc, pairs)
+    dose = np.asarray(mis.dose, dtype=np.float64)
+    sol = linked(mis.n, sorties, 4)
+    _rebuild_all(sol, dose, near, ncost, np.asarray(sc.base))
+    d = mis.drones[0]
+    args = (dose, near, ncost, np.asarray(sc.base), float(d.sortie_limit), float(d.tank),
+            float(d.swap_time), 1e-9)
+    return sol, args, sorties
+
+
+def _check(mis: Mission, sol: Sortied, args: tuple) -> None:
+    dose, _near, _ncost, _base, limit, tank, _swap, _ = args
+    got = sol.sorties()
+    assert sorted(t for s in got for t in s) == list(range(mis.n))
+    dense = mis.cost_matrix(0)
+    for s in got:
+        nodes = [0, *(t + 1 for t in s), 0]
+        w = float(sum(dense[a, b] for a, b in zip(nodes[:-1], nodes[1:])))
+        r = int(sol.route[s[0]])
+        assert sol.rwork[r] == pytest.approx(w, rel=1e-9)
+        assert w <= limit * (1 + 1e-9) + 1e-9
+        assert float(dose[s].sum()) <= tank * (1 + 1e-9) + 1e-9
+
+
+@pytest.mark.parametrize("motion,extra", MODELS)
+@pytest.mark.parametrize("heights", [False, True])
+def test_local_search_reaches_a_local_optimum_of_the_twin(motion, extra, heights):
+    mis = field(40, 3, motion=motion, heights=heights, endurance=160.0, **extra)
+    sol, args, _start = _solution(mis, 6, 0)
+    before = sol.objective(args[6])
+    moves, converged = local_search(np.arange(mis.n, dtype=np.int64), 10**6, mis.n,
+                                    *sol.arrays(), *args)
+    assert converged and moves > 0
+    assert sol.objective(args[6]) < before
+    _check(mis, sol, args)
+    dose, near, ncost, base, limit, tank, swap, _rtol = args
+    assert ref.improving_move(sol.sorties(), near.tolist(), ncost.tolist(), base, dose, limit,
+                              tank, swap) is None
+
+
+@pytest.mark.parametrize("seed", range(3))
+def test_ruin_and_recreate_keeps_every_target_once(seed):
+    mis = field(50, 4 + seed, motion="vehicle", endurance=160.0)
+    sol, args, _ = _solution(mis, 6, seed)
+    out = np.empty(12, dtype=np.int64)
+    removed, back = ruin_recreate(seed, 12, mis.n, *sol.arrays(), *args, out)
+    assert removed == back > 0
+    _check(mis, sol, args)
+
+
+def _opt_schedule(d, m, swap):
+    best = math.inf
+    for who in itertools.product(range(m), repeat=len(d)):
+        groups = [[i for i, w in enumerate(who) if w == k] for k in range(m)]
+        best = min(best, max(loads(d, groups, swap)))
+    return best
+
+
+@pytest.mark.parametrize("seed", range(8))
+def test_schedule_improves_lpt_and_stays_near_the_optimum(seed):
+    rng = np.random.default_rng(seed)
+    d = rng.uniform(50, 400, 7).tolist()
+    m, swap = int(rng.integers(2, 4)), float(rng.uniform(0, 60))
+    groups = assign(d, m, swap)
+    assert sorted(i for g in groups for i in g) == list(range(len(d)))
+    span = max(loads(d, groups, swap))
+    assert span <= max(loads(d, lpt(d, m, swap), swap)) + 1e-9
+    opt = _opt_schedule(d, m, swap)
+    assert opt - 1e-9 <= span <= 4 / 3 * opt + swap
+
+
+def _sortie_times(mis: Mission) -> dict[frozenset, float]:
+    """Least flown working time (either order) of every feasible sortie, by target set."""
+    n = mis.n
+    t = mis.time_matrix(0)
+    hold = mis.hold_time
+    d = mis.drones[0]
+    dp = {}
+    for j in range(n):
+        dp[(1 << j, j)] = float(t[0, j + 1])
+    for mask in range(1, 1 << n):
+        for j in range(n):
+            cur = dp.get((mask, j))
+            if cur is None:
+                continue
+            for q in range(n):
+                if not mask >> q & 1:
+                    key = (mask | 1 << q, q)
+                    v = cur + float(t[j + 1, q + 1])
+                    if v < dp.get(key, math.inf):
+                        dp[key] = v
+    out = {}
+    for mask in range(1, 1 << n):
+        members = [i for i in range(n) if mask >> i & 1]
+        if d.tank is not None and float(mis.dose[members].sum()) > d.tank:
+            continue
+        w = min(dp[(mask, j)] + float(t[j + 1, 0]) for j in members) + float(hold[members].sum())
+        if d.sortie_limit is None or w <= d.sortie_limit:
+            out[frozenset(members)] = w
+    return out
+
+
+def _optimum(mis: Mission) -> float:
+    """Brute-force least makespan: sorties partition the targets; drones fly groups of them."""
+    sortie = _sortie_times(mis)
+    n, m, swap = mis.n, mis.m, mis.drones[0].swap_time
+    full = frozenset(range(n))
+
+    # least working time of one drone covering exactly a set, with swaps
+    one: dict[frozenset, float] = {frozenset(): 0.0}
+    for size in range(1, n + 1):
+        for c in itertools.combinations(range(n), size):
+            s = frozenset(c)
+            best = math.inf
+            low = min(s)
+            for part, w in sortie.items():
+                if low in part and part <= s:
+                    rest = s - part
+                    v = w + (one[rest] + swap if rest else 0.0)
+                    best = min(best, v)
+            one[s] = best
+
+    def split(rest: frozenset, k: int) -> float:
+        if k == 1:
+            return one[rest]
+        best = one[rest] if not rest else math.inf
+        items = sorted(rest)
+        for size in range(0, len(items) + 1):
+            for c in itertools.combinations(items, size):
+                s = frozenset(c)
+                best = min(best, max(one[s], split(rest - s, k - 1)))
+        return best
+
+    return split(full, m)
+
+
+@pytest.mark.parametrize("seed", range(4))
+@pytest.mark.parametrize("motion,extra", MODELS)
+@pytest.mark.parametrize("heights", [False, True])
+def test_sortie_bound_never_exceeds_the_optimum(seed, motion, extra, heights):
+    rng = np.random.default_rng(100 + seed)
+    n = 6
+    mis = field(n, 100 + seed, motion=motion, heights=heights, m=int(rng.integers(1, 3)),
+                endurance=float(rng.uniform(90, 200)), tank=float(rng.uniform(0.9, 2.0)),
+                **extra)
+    try:
+        mis.check_feasible()
+    except Exception:
+        pytest.skip("infeasible draw")
+    opt = _optimum(mis)
+    assert math.isfinite(opt)
+    got = sortie_bound(mis, k=2)
+    assert got["makespan"] <= opt * (1 + 1e-9)
+    assert got["makespan"] > 0
+
+
+@pytest.mark.parametrize("straight", [True, False])
+def test_vehicle_leg_times_grow_with_length_and_height_change(straight):
+    """The property ``far_floors`` rests on, on a grid."""
+    p = Drone(speed=7.0, motion="vehicle").vehicle
+    h = np.linspace(0.0, 120.0, 241)
+    dz = np.linspace(0.0, 30.0, 61)
+    hh, zz = np.meshgrid(h, dz, indexing="ij")
+    zero = np.zeros_like(hh)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        for up, dn in ((zz, zero), (zero, zz)):
+            t = np.asarray(vehicle_motion.leg_time(p, 7.0, hh, up, dn, straight=straight))
+            assert np.all(np.diff(t, axis=0) >= -1e-9)
+            assert np.all(np.diff(t, axis=1) >= -1e-9)
+
+
+def test_solve_takes_the_sparse_path_without_a_dense_matrix(monkeypatch):
+    import sprayplan.mission as mission_mod
+    from sprayplan import solve
+    from sprayplan.solvers import MaxIterations
+
+    monkeypatch.setattr(large, "LARGE_N", 30)
+    monkeypatch.setattr(mission_mod, "DENSE_MAX", 30)
+    mis = field(60, 9, motion="vehicle", m=3, endurance=150.0)
+    plans = [solve(mis, "memetic", stop=MaxIterations(40), seed=3).plan for _ in range(2)]
+    assert not any(isinstance(k, tuple) and k[0] in ("time", "cost") for k in mis._cache)
+    assert plans[0].routes == plans[1].routes
+    assert plans[0].lower_bound is not None
+    assert plans[0].metrics.makespan >= plans[0].lower_bound
+    assert sum(len(r.sorties) for r in plans[0].routes) > 3
