@@ -30,7 +30,6 @@ from .fleet import Drone
 from .geo import GeoRef
 from .heights import HeightModel, LegGeometry
 
-
 DENSE_MAX = 3000  # targets; larger fields never build an n x n matrix unless asked to
 
 
@@ -349,9 +348,25 @@ class Mission:
         larger ones, so no n x n matrix is built for them."""
         i = np.asarray(i, dtype=np.int64)
         j = np.asarray(j, dtype=np.int64)
-        if self.n <= DENSE_MAX or ("time", self.drones[drone].motion_key) in self._cache:
+        key = self.drones[drone].motion_key
+        if self.n <= DENSE_MAX or ("time", key) in self._cache:
             return self.time_matrix(drone)[i, j]
-        return np.asarray(self.leg_time(drone, i, j), dtype=np.float64)
+        if ("base legs", key) not in self._cache:  # every leg from and to the base, once
+            idx = np.arange(self.n + 1)
+            zero = np.zeros_like(idx)
+            self._cache[("base legs", key)] = _readonly(np.stack(
+                [self.leg_time(drone, zero, idx), self.leg_time(drone, idx, zero)]))
+        out0, in0 = self._cache[("base legs", key)]
+        i, j = np.broadcast_arrays(i, j)
+        out = np.empty(i.shape)
+        home = j == 0
+        start = (i == 0) & ~home
+        inner = ~(home | start)
+        out[home] = in0[i[home]]
+        out[start] = out0[j[start]]
+        if np.any(inner):
+            out[inner] = self.leg_time(drone, i[inner], j[inner])
+        return out
 
     def time_matrix(self, drone: int = 0) -> np.ndarray:
         """Flight time in seconds between nodes (0 = base), shape (n + 1, n + 1), no spray time."""

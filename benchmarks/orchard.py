@@ -1,0 +1,225 @@
+"""Whole orchards: tens of thousands of trees flown in hundreds of tank- and battery-limited sorties.
+
+A synthetic orchard block: rows ROW_GAP m apart, trees TREE_GAP m apart in a row (a few
+missing, jittered by a few cm), on a gentle hill (ground +-HILL m); the base ten metres
+off the middle of the block's south edge. Fleet: m ``t40`` presets (7 min at full load
+less a 30 s reserve, 40 L tank, 7 m/s, 60 s swap, the vehicle motion model), a DOSE L dose
+per tree sprayed at an assumed 6 L/min.
+
+Each solve runs in a fresh subprocess (kernels compiled, then cached, before its clock
+starts), which reports its peak resident memory (``ru_maxrss``). Per field size:
+
+- first plan: ``solve(..., stop=MaxIterations(0))``: the bound, the construction (split
+  of a Hilbert-curve tour, local search of the sorties, schedule) and the validation;
+- memetic at the time limit: its history of makespans, the final makespan, sorties and
+  the gap to the lower bound (large/bound.py);
+- the peer (``--peer-n``): PyVRP (HGS, ``pip install -e '.[bench]'``) on the same field
+  as a CVRP with a duration limit (depot = base, capacity = tank in mL, fixed cost = swap,
+  integer ms costs rounded up = the same symmetric costs as ours), its routes assigned to
+  the drones by the same scheduler; PyVRP needs the dense n x n matrices, so it runs only
+  where they fit; memetic runs beside it at the same time limit.
+
+    python benchmarks/orchard.py [--n 20000] [--m 10] [--time 120] [--big 50000]
+        [--big-time 60] [--peer-n 2000] [--peer-time 60] [--seed 0]
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import resource
+import subprocess
+import sys
+import time
+
+import numpy as np
+
+ROW_GAP = 4.5  # m between rows
+TREE_GAP = 2.0  # m between trees in a row
+HILL = 8.0  # m, ground amplitude
+DOSE = 0.5  # L per tree
+FLOW = 6.0  # L/min (assumed)
+
+
+def orchard(n: int, m: int, seed: int = 0):  # type: ignore[no-untyped-def]
+    """The orchard block of n trees and its mission for m T40 drones."""
+    from sprayplan.fleet import derive_spray_time, preset
+    from sprayplan.mission import Mission
+
+    rng = np.random.default_rng(seed)
+    per_row = max(1, int(math.sqrt(n * ROW_GAP / TREE_GAP)))  # a squarish block
+    rows = math.ceil(n / 0.96 / per_row) + 1
+    r, c = np.meshgrid(np.arange(rows), np.arange(per_row), indexing="ij")
+    keep = rng.random(r.size) > 0.04  # a few trees missing
+    x = (c.ravel() * TREE_GAP)[keep][:n]
+    y = (r.ravel() * ROW_GAP)[keep][:n]
+    x = x + rng.normal(0, 0.05, x.size)
+    y = y + rng.normal(0, 0.05, y.size)
+    w, h = float(x.max()), float(y.max())
+    ground = HILL * np.sin(2 * math.pi * x / max(w, 1.0)) * np.cos(math.pi * y / max(h, 1.0))
+    z = ground + 3.0 + rng.normal(0, 0.2, x.size)  # crowns about 3 m tall
+    base = [w / 2, -10.0, 0.0]
+    drone = preset("t40", reserve=30.0)
+    dose = np.full(x.size, DOSE)
+    return Mission.build(base, np.column_stack([x, y, z]), drones=[drone] * m, dose=dose,
+                         spray_time=derive_spray_time(dose, FLOW), name=f"orchard {n}")
+
+
+def _peak_mb() -> float:
+    return resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0
+
+
+def child(job: dict) -> dict:  # type: ignore[type-arg]
+    """One measurement in this (fresh) process."""
+    from sprayplan import solve
+    from sprayplan.solvers import MaxIterations, warm_up
+    from sprayplan.validate import validate
+
+    warm_up("memetic")
+    before = _peak_mb()
+    t0 = time.perf_counter()
+    mission = orchard(job["n"], job["m"], job["seed"])
+    built = time.perf_counter() - t0
+    out: dict = {"n": mission.n, "build_s": built, "baseline_mb": before}  # type: ignore[type-arg]
+    if job["kind"] == "first":
+        t0 = time.perf_counter()
+        res = solve(mission, "memetic", stop=MaxIterations(0), seed=job["seed"])
+        out["first_s"] = time.perf_counter() - t0
+    elif job["kind"] == "memetic":
+        t0 = time.perf_counter()
+        res = solve(mission, "memetic", time_limit=job["time"], seed=job["seed"])
+        out["solve_s"] = time.perf_counter() - t0
+        out["history"] = res.history
+        out["iterations"] = res.iterations
+    else:
+        t0 = time.perf_counter()
+        res = pyvrp_plan(mission, job["time"], job["seed"])
+        out["solve_s"] = time.perf_counter() - t0
+    plan = validate(res.plan)
+    met = plan.metrics
+    out.update(makespan=met.makespan, bound=plan.lower_bound,
+               sorties=sum(len(r.sorties) for r in plan.routes), peak_mb=_peak_mb())
+    return out
+
+
+def pyvrp_plan(mission, seconds: float, seed: int):  # type: ignore[no-untyped-def]
+    """PyVRP's routes for the mission (as a CVRP with a duration limit, fixed cost = swap
+    per route), scheduled on the drones; a validated Result."""
+    import pyvrp
+    from pyvrp.stop import MaxRuntime
+
+    from sprayplan.plan import Plan
+    from sprayplan.solvers.base import Result
+    from sprayplan.sorties.schedule import assign, loads
+
+    d = mission.drones[0]
+    cost = np.asarray(mission.cost_matrix(0))
+    ms = np.ceil(cost * 1000.0).astype(np.int64)  # rounded up: a route within the limit in
+    np.fill_diagonal(ms, 0)                      # ms is within it in seconds
+    demand = np.rint(np.asarray(mission.dose) * 1000.0).astype(np.int64)
+    n = mission.n
+    model = pyvrp.Model()
+    depot = model.add_depot(model.add_location(0, 0))
+    for i in range(n):
+        model.add_client(model.add_location(0, 0), delivery=int(demand[i]))
+    # one route = one sortie; enough of them for any sensible split
+    need = int(math.ceil(demand.sum() / (1000 * d.tank))) if d.tank else 1
+    model.add_vehicle_type(num_available=max(4 * need, n // 5), capacity=int(1000 * d.tank),
+                           start_depot=depot, end_depot=depot,
+                           fixed_cost=int(round(1000 * d.swap_time)),
+                           shift_duration=int(math.floor(1000 * d.sortie_limit)))
+    data = model.data()
+    data = data.replace(distance_matrices=[ms], duration_matrices=[ms])
+    t0 = time.perf_counter()
+    res = pyvrp.solve(data, stop=MaxRuntime(seconds), seed=seed, display=False)
+    took = time.perf_counter() - t0
+    sol = res.best
+    if not sol.is_feasible():
+        raise RuntimeError("PyVRP found no feasible solution in the time")
+    sorties = [[int(a.idx) for a in r if a.is_client()] for r in sol.routes()]  # client ids
+    dur = [float(cost[np.r_[0, np.asarray(s) + 1], np.r_[np.asarray(s) + 1, 0]].sum())
+           for s in sorties]
+    groups = assign(dur, mission.m, d.swap_time)
+    per_drone = [[sorties[i] for i in g] for g in groups]
+    plan = Plan.from_sorties(mission, per_drone).oriented()
+    from sprayplan.bounds import lower_bound
+
+    plan = plan.with_lower_bound(lower_bound(mission))
+    span = max(loads(dur, groups, d.swap_time))
+    return Result(plan=plan, method="pyvrp", seed=seed, runtime=took, iterations=0,
+                  history=[(took, span)])
+
+
+def run(job: dict) -> dict:  # type: ignore[type-arg]
+    proc = subprocess.run([sys.executable, __file__, "--child", json.dumps(job)],
+                          check=True, stdout=subprocess.PIPE, text=True)
+    return json.loads(proc.stdout.strip().splitlines()[-1])
+
+
+def gap(r: dict) -> str:  # type: ignore[type-arg]
+    return f"{100 * (r['makespan'] / r['bound'] - 1):6.2f}%"
+
+
+def report_size(n: int, m: int, seconds: float, seed: int) -> None:
+    first = run({"kind": "first", "n": n, "m": m, "seed": seed})
+    full = run({"kind": "memetic", "n": n, "m": m, "seed": seed, "time": seconds})
+    print(f"\n## n = {first['n']}, m = {m}: {first['n'] * DOSE:.0f} L")
+    print(f"field built in {first['build_s']:.1f} s; lower bound {full['bound']:.1f} s")
+    print(f"first valid plan: {first['first_s']:.1f} s, makespan {first['makespan']:.1f} s, "
+          f"{first['sorties']} sorties, gap {gap(first)}, peak {first['peak_mb']:.0f} MB")
+    print(f"memetic, {seconds:g} s limit: ran {full['solve_s']:.1f} s, "
+          f"{full['iterations']} iterations, peak {full['peak_mb']:.0f} MB")
+    print(f"{'elapsed s':>10} {'best makespan s':>16} {'improvements':>13}")
+    hist = full["history"]
+    marks = sorted({hist[0][0], *(f * seconds for f in (0.05, 0.1, 0.25, 0.5, 0.75, 1.0))})
+    for t in marks:
+        seen = [v for s, v in hist if s <= t]
+        if seen:
+            print(f"{t:10.1f} {min(seen):16.1f} {len(seen) - 1:13d}")
+    print(f"final: makespan {full['makespan']:.1f} s, {full['sorties']} sorties, "
+          f"gap to the bound {gap(full)}")
+
+
+def report_peer(n: int, m: int, seconds: float, seed: int) -> None:
+    ours = run({"kind": "memetic", "n": n, "m": m, "seed": seed, "time": seconds})
+    try:
+        peer = run({"kind": "pyvrp", "n": n, "m": m, "seed": seed, "time": seconds})
+    except subprocess.CalledProcessError:
+        print(f"\n## peer at n = {n}: PyVRP failed (is it installed? pip install -e '.[bench]')")
+        return
+    print(f"\n## peer at n = {ours['n']}, m = {m}, {seconds:g} s each")
+    print(f"{'planner':<10} {'makespan s':>11} {'sorties':>8} {'gap LB':>8} {'run s':>7} "
+          f"{'peak MB':>8}")
+    for name, r in (("memetic", ours), ("pyvrp", peer)):
+        print(f"{name:<10} {r['makespan']:11.1f} {r['sorties']:8d} {gap(r):>8} "
+              f"{r['solve_s']:7.1f} {r['peak_mb']:8.0f}")
+    print(f"memetic / pyvrp: {ours['makespan'] / peer['makespan']:.4f}")
+
+
+def main() -> None:
+    if len(sys.argv) > 2 and sys.argv[1] == "--child":
+        print(json.dumps(child(json.loads(sys.argv[2]))))
+        return
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--n", type=int, default=20000)
+    ap.add_argument("--m", type=int, default=10)
+    ap.add_argument("--time", type=float, default=120.0)
+    ap.add_argument("--big", type=int, default=50000, help="second size; 0: none")
+    ap.add_argument("--big-time", type=float, default=60.0)
+    ap.add_argument("--peer-n", type=int, default=2000, help="PyVRP's field size; 0: none")
+    ap.add_argument("--peer-time", type=float, default=60.0)
+    ap.add_argument("--seed", type=int, default=0)
+    args = ap.parse_args()
+    print(f"orchard blocks: rows {ROW_GAP} m apart, trees {TREE_GAP} m apart, hill +-{HILL} m; "
+          f"{args.m} t40 drones (reserve 30 s), {DOSE} L per tree at {FLOW} L/min; seed "
+          f"{args.seed}")
+    report_size(args.n, args.m, args.time, args.seed)
+    if args.big:
+        report_size(args.big, args.m, args.big_time, args.seed)
+    if args.peer_n:
+        report_peer(args.peer_n, args.m, args.peer_time, args.seed)
+
+
+if __name__ == "__main__":
+    main()
