@@ -124,11 +124,11 @@ def pyvrp_plan(mission, seconds: float, seed: int):  # type: ignore[no-untyped-d
     for i in range(n):
         model.add_client(model.add_location(0, 0), delivery=int(demand[i]))
     # one route = one sortie; enough of them for any sensible split
-    need = int(math.ceil(demand.sum() / (1000 * d.tank))) if d.tank else 1
+    need = math.ceil(demand.sum() / (1000 * d.tank)) if d.tank else 1
     model.add_vehicle_type(num_available=max(4 * need, n // 5), capacity=int(1000 * d.tank),
                            start_depot=depot, end_depot=depot,
-                           fixed_cost=int(round(1000 * d.swap_time)),
-                           shift_duration=int(math.floor(1000 * d.sortie_limit)))
+                           fixed_cost=round(1000 * d.swap_time),
+                           shift_duration=math.floor(1000 * d.sortie_limit))
     data = model.data()
     data = data.replace(distance_matrices=[ms], duration_matrices=[ms])
     t0 = time.perf_counter()

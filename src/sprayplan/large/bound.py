@@ -14,7 +14,8 @@ i to another target has excess at least xo_i: exact over i's neighbour list, and
 targets beyond it (all at least ``radius[i]`` away in 3D) a floor from the leg model
 (``far_floors``). ``far`` is at least any weighted mean over R of the targets' distances
 with weights summing to at most 1 per sortie: dose / tank (the tank) or (hold + least
-out-leg time) / (limit - least take-off leg) (the battery): a Haimovich-Rinnooy Kan
+least leg to another target) / (limit - least take-off - least return + the largest such
+leg) (the battery): a Haimovich-Rinnooy Kan
 radial bound. Summed over sorties this bounds the total work W; with
 S >= max(litres / tank, W / limit) sorties the makespan is at least (W + (S - m) swap) / m.
 The plain degree bound (hold + least out-leg of every target + S least take-offs) is
@@ -149,7 +150,9 @@ def sortie_bound(mission: Mission, k: int = 16) -> dict[str, float]:
     out_time = np.minimum(inter, home)
     limit = d.sortie_limit
     tank_w = mission.dose / d.tank if d.tank is not None and d.tank > 0 else None
-    lim_w = (hold + out_time) / (limit - first) if limit is not None and limit > first else None
+    # a sortie works at least sum(hold + inter) - max inter + least take-off + least return
+    room = None if limit is None else limit - first - float(home.min()) + float(inter.max())
+    lim_w = (hold + inter) / room if room is not None and room > 0 else None
     mean = [float(np.dot(w, h0)) for w in (tank_w, lim_w) if w is not None]
     reach = max(mean, default=float(h0.max()))  # sum over sorties of `far`, at least
     # (total over targets, per sortie) pairs; each is a valid bound on the flight work

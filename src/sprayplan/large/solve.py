@@ -32,6 +32,7 @@ rebuild: Any = cvrp.rebuild
 ruin_recreate: Any = cvrp.ruin_recreate
 RTOL = 1e-9
 K = 16  # neighbours per target
+ACCEPT = 5e-5  # relative worsening of the total accepted at the start (none at the end)
 SCHEDULE_EVERY = 50  # iterations between schedules of an improved solution
 
 
@@ -224,9 +225,10 @@ def search(mission: Mission, *, method: str, stop: Stop, seed: int,
     touched = np.empty(64, dtype=np.int64)
     iteration = 0
     fresh = False  # a better total since the last schedule
+    current, cur_value = best, value
     while not stop(history[-1][1]):
         iteration += 1
-        trial = best.copy()
+        trial = current.copy()
         size = int(rng.integers(5, 41))
         if touched.shape[0] < size:
             touched = np.empty(size, dtype=np.int64)
@@ -236,13 +238,16 @@ def search(mission: Mission, *, method: str, stop: Stop, seed: int,
             continue
         local_search(_around(touched[:back], near), 10 * size, n, *trial.arrays(), *args)
         v = trial.objective(lim.swap)
-        if v <= value * (1 + 1e-12):
-            better = v < value * (1 - 1e-12)
-            value, best = v, trial
-            if np.count_nonzero(best.rsize == 0) < 2:  # keep empty sorties for the ruin
-                best = linked(n, best.sorties(), spare)
-                _rebuild_all(best, dose, near, ncost, base)
-            if better:
+        # threshold acceptance: a little worse is kept early on, nothing worse at the end
+        f = stop.fraction()
+        slack = ACCEPT * (1.0 - (0.0 if f is None else min(1.0, f)))
+        if v <= cur_value * (1 + slack + 1e-12):
+            if np.count_nonzero(trial.rsize == 0) < 2:  # keep empty sorties for the ruin
+                trial = linked(n, trial.sorties(), spare)
+                _rebuild_all(trial, dose, near, ncost, base)
+            current, cur_value = trial, v
+            if v < value * (1 - 1e-12):
+                value, best = v, trial
                 fresh = True
         if fresh and iteration % SCHEDULE_EVERY == 0:  # by count: same seed, same plan
             fresh = False

@@ -12,6 +12,8 @@ from __future__ import annotations
 import heapq
 from collections.abc import Sequence
 
+import numpy as np
+
 
 def loads(durations: Sequence[float], groups: Sequence[Sequence[int]], swap: float) -> list[float]:
     """Working time of each drone for sorties ``groups[drone]`` (indices into durations)."""
@@ -35,31 +37,34 @@ def assign(durations: Sequence[float], m: int, swap: float,
     """Sortie indices per drone with a small makespan (LPT, then moves and swaps from the
     busiest drone). Deterministic; each drone's sorties keep ascending index order."""
     groups = lpt(durations, m, swap)
-    d = list(durations)
-    load = loads(d, groups, swap)
+    d = np.asarray(durations, dtype=np.float64)
+    load = np.asarray(loads(durations, groups, swap))
     for _ in range(rounds):
-        top = max(range(m), key=lambda k: (load[k], -k))
-        # (new makespan of the pair, -gain, move)
-        best: tuple[float, float, tuple[str, int, int, int] | None] = (load[top], 0.0, None)
+        top = int(np.argmax(load))
+        mine = np.asarray(groups[top], dtype=np.int64)
+        if mine.size == 0:
+            break
+        da = d[mine]
+        lt = load[top] - da - (swap if mine.size > 1 else 0.0)  # top without sortie a
+        best_span, best_gain, move = load[top], 0.0, None
         for k in range(m):
             if k == top:
                 continue
-            for a_pos, a in enumerate(groups[top]):
-                # move a to k
-                lt = load[top] - d[a] - (swap if len(groups[top]) > 1 else 0.0)
-                lk = load[k] + d[a] + (swap if groups[k] else 0.0)
-                cand = (max(lt, lk), -(load[top] - lt), ("move", a_pos, k, -1))
-                if cand[0] < best[0] - 1e-9:
-                    best = cand
-                for b_pos, b in enumerate(groups[k]):
-                    if d[b] >= d[a]:
-                        continue
-                    lt2 = load[top] - d[a] + d[b]
-                    lk2 = load[k] - d[b] + d[a]
-                    cand = (max(lt2, lk2), -(d[a] - d[b]), ("swap", a_pos, k, b_pos))
-                    if cand[0] < best[0] - 1e-9:
-                        best = cand
-        move = best[2]
+            lk = load[k] + da + (swap if groups[k] else 0.0)  # k with sortie a
+            span = np.maximum(lt, lk)
+            q = int(np.argmin(span))
+            if span[q] < best_span - 1e-9:
+                best_span, best_gain, move = float(span[q]), float(da[q]), ("move", q, k, -1)
+            if groups[k]:
+                db = d[np.asarray(groups[k], dtype=np.int64)]
+                diff = da[:, None] - db[None, :]  # what top sheds, k takes on
+                span2 = np.maximum(load[top] - diff, load[k] + diff)
+                span2 = np.where(diff > 0, span2, np.inf)
+                qa, qb = np.unravel_index(int(np.argmin(span2)), span2.shape)
+                if span2[qa, qb] < best_span - 1e-9:
+                    best_span = float(span2[qa, qb])
+                    best_gain = float(diff[qa, qb])
+                    move = ("swap", int(qa), k, int(qb))
         if move is None:
             break
         kind, a_pos, k, b_pos = move
@@ -70,6 +75,7 @@ def assign(durations: Sequence[float], m: int, swap: float,
             b = groups[k].pop(b_pos)
             groups[k].append(a)
             groups[top].append(b)
-        load[top] = loads(d, [groups[top]], swap)[0]
-        load[k] = loads(d, [groups[k]], swap)[0]
+        load[top] = loads(durations, [groups[top]], swap)[0]
+        load[k] = loads(durations, [groups[k]], swap)[0]
+        del best_gain
     return [sorted(g) for g in groups]
