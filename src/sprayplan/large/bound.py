@@ -111,6 +111,19 @@ def speeds(mission: Mission, drone: int) -> tuple[float, float]:
     return v1, v1
 
 
+def reach_of(w: np.ndarray, h: np.ndarray) -> float:
+    """A lower bound on the sum over sorties of their farthest distance, when every
+    sortie's weights ``w`` sum to at most 1: with targets by distance ``h`` descending,
+    those before the first whose cumulated weight passes k span at least k + 1 sorties,
+    each at least that far (k = 0, 1, ...)."""
+    order = np.argsort(-h, kind="stable")
+    cum = np.cumsum(w[order])
+    units = np.arange(int(math.ceil(float(cum[-1]) - 1e-12))) if cum.size else np.zeros(0)
+    at = np.searchsorted(cum, units * (1 + 1e-12) + 1e-12, side="right")
+    at = at[at < cum.size]
+    return float(h[order][at].sum())
+
+
 def _ceil(x: float) -> int:
     return max(1, math.ceil(x - 1e-9 * max(1.0, abs(x))))
 
@@ -153,8 +166,9 @@ def sortie_bound(mission: Mission, k: int = 16) -> dict[str, float]:
     # a sortie works at least sum(hold + inter) - max inter + least take-off + least return
     room = None if limit is None else limit - first - float(home.min()) + float(inter.max())
     lim_w = (hold + inter) / room if room is not None and room > 0 else None
-    mean = [float(np.dot(w, h0)) for w in (tank_w, lim_w) if w is not None]
-    reach = max(mean, default=float(h0.max()))  # sum over sorties of `far`, at least
+    reach = max([reach_of(w, h0) for w in (tank_w, lim_w) if w is not None],
+                default=float(h0.max()))  # the sum over sorties of `far`, at least
+    need_w = 1
     # (total over targets, per sortie) pairs; each is a valid bound on the flight work
     parts: list[tuple[float, float]] = [
         (float(inter.sum()), first + float(home.min()) - float(inter.max())),
@@ -163,12 +177,22 @@ def sortie_bound(mission: Mission, k: int = 16) -> dict[str, float]:
         xo = np.maximum(np.minimum((leg - flat / (v1 * sc)).min(axis=1), far_x[:, c]), 0.0)
         x_first = max(float((up - h0 / (v1 * sc)).min()), 0.0)
         x_land = max(float((home - h0 / (v2 * sc)).min()), 0.0)
-        radial = reach * (1.0 / (v1 * sc) + 1.0 / (v2 * sc))
+        kappa = 1.0 / (v1 * sc) + 1.0 / (v2 * sc)
+        r = reach
+        if limit is not None:
+            # a sortie holding i works at least sum(hold + xo) - max xo + x_first + x_land
+            # + h_i kappa, so sum over it of (hold + xo) / room_i is at most 1
+            room = limit - x_first - x_land + float(xo.max()) - h0 * kappa
+            if room.min() > 0:
+                w = (hold + xo) / room
+                need_w = max(need_w, _ceil(float(w.sum())))
+                r = max(r, reach_of(w, h0))
+        radial = r * kappa
         # the legs out of R's targets: each at least xo_i, but the last is the return
         # (at least x_land): sum xo - max xo + x_land, or sum min(xo_i, x_land)
         parts.append((float(xo.sum()) + radial, x_first + x_land - float(xo.max())))
         parts.append((float(np.minimum(xo, x_land).sum()) + radial, x_first))
-    need = _ceil(mission.total_dose / d.tank) if d.tank else 1
+    need = max(need_w, _ceil(mission.total_dose / d.tank) if d.tank else 1)
     work = 0.0
     for _ in range(3):  # S and W bound each other
         work = float(hold.sum()) + max(a + need * b for a, b in parts)
