@@ -118,7 +118,7 @@ def reach_of(w: np.ndarray, h: np.ndarray) -> float:
     each at least that far (k = 0, 1, ...)."""
     order = np.argsort(-h, kind="stable")
     cum = np.cumsum(w[order])
-    units = np.arange(int(math.ceil(float(cum[-1]) - 1e-12))) if cum.size else np.zeros(0)
+    units = np.arange(math.ceil(float(cum[-1]) - 1e-12)) if cum.size else np.zeros(0)
     at = np.searchsorted(cum, units * (1 + 1e-12) + 1e-12, side="right")
     at = at[at < cum.size]
     return float(h[order][at].sum())
