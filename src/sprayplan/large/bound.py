@@ -34,7 +34,7 @@ import numpy as np
 
 from .. import motion as vehicle_motion
 from ..mission import Mission
-from .costs import neighbours, pair_times, top_speed
+from .costs import neighbour_times, top_speed
 
 
 def _leg_model(mission: Mission, drone: int) -> Callable[..., np.ndarray] | None:
@@ -141,18 +141,17 @@ def sortie_bound(mission: Mission, k: int = 16) -> dict[str, float]:
     d = mission.drones[0]
     n, m = mission.n, mission.m
     pts = np.asarray(mission.flight_points)
-    near, radius = neighbours(mission, k)
+    near, radius, fwd, back = neighbour_times(mission, 0, k)
     kk = near.shape[1]
     v1, v2 = speeds(mission, 0)
     rows = np.repeat(np.arange(1, n + 1), kk)
     cols = near.ravel() + 1
-    leg = np.minimum(pair_times(mission, 0, rows, cols),
-                     pair_times(mission, 0, cols, rows)).reshape(n, kk)
+    leg = np.minimum(fwd, back)
     flat = np.hypot(*(pts[cols, :2] - pts[rows, :2]).T).reshape(n, kk)
     tgt = np.arange(1, n + 1)
     zero = np.zeros(n, dtype=np.int64)
-    up = pair_times(mission, 0, zero, tgt)  # take-off legs
-    home = pair_times(mission, 0, tgt, zero)  # return legs
+    up = mission.leg_times(0, zero, tgt)  # take-off legs
+    home = mission.leg_times(0, tgt, zero)  # return legs
     h0 = np.hypot(*(pts[1:, :2] - pts[0, :2]).T)
     span = float(np.linalg.norm(np.ptp(pts[1:], axis=0)))
     scales = np.asarray(SCALES)

@@ -105,18 +105,43 @@ def neighbours(mission: Mission, k: int) -> tuple[np.ndarray, np.ndarray]:
     return out, rad
 
 
+def neighbour_times(mission: Mission, drone: int, k: int
+                    ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """(near, radius, t(i -> near), t(near -> i)) for targets i, cached per motion class:
+    the costs and the bound share them."""
+    key = ("near times", mission.drones[drone].motion_key, k)
+    got = mission._cache.get(key)
+    if got is None:
+        near, rad = neighbours(mission, k)
+        rows = np.repeat(np.arange(1, mission.n + 1, dtype=np.int64), near.shape[1])
+        cols = near.ravel() + 1
+        fwd = pair_times(mission, drone, rows, cols).reshape(near.shape)
+        back = pair_times(mission, drone, cols, rows).reshape(near.shape)
+        got = (near, rad, fwd, back)
+        for a in got:
+            a.setflags(write=False)
+        mission._cache[key] = got  # type: ignore[assignment]
+    return got  # type: ignore[return-value]
+
+
 def sparse_costs(mission: Mission, drone: int = 0, k: int = 16) -> SparseCosts:
     """The neighbour lists and their cached costs for ``drone``'s motion class."""
     key = ("sparse", mission.drones[drone].motion_key, k)
     cached = mission._cache.get(key)
     if cached is not None:
         return cached  # type: ignore[return-value]
-    near, rad = neighbours(mission, k)
+    near, rad, fwd, back = neighbour_times(mission, drone, k)
     n = mission.n
-    rows = np.repeat(np.arange(n, dtype=np.int64), near.shape[1])
-    cost = pair_costs(mission, drone, rows + 1, near.ravel() + 1).reshape(near.shape)
-    base = pair_costs(mission, drone, np.zeros(n, dtype=np.int64), np.arange(1, n + 1))
-    for a in (near, cost, base, rad):
+    d = mission.drones[drone]
+    t = 0.5 * (fwd + back) if d.vertical_model or d.flies_vehicle else fwd
+    tau = mission.node_spray_time
+    cost = t + 0.5 * (tau[1:, None] + tau[near + 1])  # as pair_costs (no target is its own)
+    idx = np.arange(1, n + 1)
+    base = 0.5 * (mission.leg_times(drone, np.zeros(n, dtype=np.int64), idx)
+                  + mission.leg_times(drone, idx, np.zeros(n, dtype=np.int64))) \
+        if d.vertical_model or d.flies_vehicle else mission.leg_times(drone, np.zeros(n, dtype=np.int64), idx)
+    base = base + 0.5 * tau[idx]
+    for a in (cost, base):
         a.setflags(write=False)
     out = SparseCosts(mission, drone, near, np.ascontiguousarray(cost), base, rad)
     mission._cache[key] = out  # type: ignore[assignment]
