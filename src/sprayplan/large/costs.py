@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 from scipy.spatial import cKDTree
@@ -110,7 +111,7 @@ def neighbour_times(mission: Mission, drone: int, k: int
     """(near, radius, t(i -> near), t(near -> i)) for targets i, cached per motion class:
     the costs and the bound share them."""
     key = ("near times", mission.drones[drone].motion_key, k)
-    got = mission._cache.get(key)
+    got: Any = mission._cache.get(key)
     if got is None:
         near, rad = neighbours(mission, k)
         rows = np.repeat(np.arange(1, mission.n + 1, dtype=np.int64), near.shape[1])
@@ -120,8 +121,8 @@ def neighbour_times(mission: Mission, drone: int, k: int
         got = (near, rad, fwd, back)
         for a in got:
             a.setflags(write=False)
-        mission._cache[key] = got  # type: ignore[assignment]
-    return got  # type: ignore[return-value]
+        mission._cache[key] = got
+    return tuple(got)
 
 
 def sparse_costs(mission: Mission, drone: int = 0, k: int = 16) -> SparseCosts:
