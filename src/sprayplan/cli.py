@@ -12,35 +12,31 @@ from typing import Any
 
 import numpy as np
 
-from . import __version__
-from .errors import InfeasibleError, InputError, PlanValidationError, SprayplanError
-from .fleet import DRONE_FIELDS, MAX_FLEET, PRESETS, Drone, parse_fleet
+from . import __version__, formats
+from .errors import InfeasibleError, InputError, Option, PlanValidationError, SprayplanError
+from .fleet import PRESETS, parse_fleet
 from .heights import HeightModel
 from .interrupt import Interrupt
 from .io import (
-    apply_doses,
-    apply_fleet,
-    apply_motion,
     read_mission,
     read_text,
     warn_hold_rounding,
-    write_plan_csv,
-    write_plan_json,
 )
 from .io._values import number, point
 from .io.output_set import check_out_dir, output_set
 from .mission import Mission
-from .report import mission_line, summary_dict
+from .options import OPTION_NAMES, MissionOptions, apply
+from .report import mission_line, summary_dict, summary_table
 from .solvers import (
     DEFAULT_METHOD,
     METHODS,
     FirstOf,
     MaxIterations,
-    MaxRuntime,
-    NoImprovement,
     ProgressEvent,
     Result,
     Stop,
+    default_stop,
+    method_params,
     solve,
 )
 from .warmup import FIRST_RUN_MESSAGE, warm_up
@@ -190,7 +186,7 @@ def _height_model(args: argparse.Namespace) -> HeightModel | None:
     for k, v in given.items():
         if v < 0:
             raise InputError(f"{k.replace('_', ' ')} must be >= 0, got {v:g}",
-                             field=f"--{k.replace('_', '-')}")
+                             field=Option(k))
     return HeightModel(**given)
 
 
@@ -199,8 +195,8 @@ def _base_values(text: str) -> tuple[float, ...]:
     parts = text.replace(";", ",").split(",")
     if len(parts) not in (2, 3):
         raise InputError(f"expected two or three comma-separated numbers, got {text!r}",
-                         field="--base")
-    return tuple(number(p, file=None, row=None, field="--base") for p in parts)
+                         field=Option("base"))
+    return tuple(number(p, file=None, row=None, field=Option("base")) for p in parts)
 
 
 def add_solver_options(p: argparse.ArgumentParser, time_limit: float | None = None) -> None:
@@ -216,6 +212,9 @@ def add_solver_options(p: argparse.ArgumentParser, time_limit: float | None = No
                    help="stop after N search iterations: the same seed then gives the same "
                    "plan on any machine (a time limit cuts the search wherever the clock is)")
     g.add_argument("--seed", type=int, default=0, help="random seed (default 0)")
+    g.add_argument("--params", metavar="FILE.toml",
+                   help="the method's knobs (its Params fields) from a TOML file, e.g. "
+                   "population = 30; knobs left out keep their defaults")
     g.add_argument("--out", default="sprayplan-out", help="output folder (default sprayplan-out)")
     g.add_argument("--dry-run", action="store_true",
                    help="read and check the input and the output folder, plan nothing")
@@ -226,71 +225,40 @@ def add_solver_options(p: argparse.ArgumentParser, time_limit: float | None = No
                    help="print nothing but errors (no summary, no warnings)")
 
 
-def _check_fleet_args(args: argparse.Namespace) -> None:
-    if args.drones is not None and args.drones < 1:
-        raise InputError(f"the number of drones must be >= 1, got {args.drones}", field="--drones")
-    if args.drones is not None and args.drones > MAX_FLEET:
-        raise InputError(f"at most {MAX_FLEET} drones, got {args.drones}", field="--drones")
-    if args.speed is not None and args.speed <= 0:
-        raise InputError(f"speed must be > 0, got {args.speed:g}", field="--speed")
-    if args.spray_time is not None and args.spray_time < 0:
-        raise InputError(f"spray time must be >= 0, got {args.spray_time:g}", field="--spray-time")
-    if args.endurance is not None and args.endurance <= 0:
-        raise InputError(f"endurance must be > 0, got {args.endurance:g}", field="--endurance")
+def _check_solver_args(args: argparse.Namespace) -> None:
     if args.time_limit is not None and args.time_limit < 0:
-        raise InputError("time limit must be >= 0", field="--time-limit")
+        raise InputError("time limit must be >= 0", field=Option("time_limit"))
     if getattr(args, "iterations", None) is not None and args.iterations < 1:
-        raise InputError(f"iterations must be >= 1, got {args.iterations}", field="--iterations")
-    for name in ("reserve", "swap_time", "dose"):
-        v = getattr(args, name)
-        if v is not None and v < 0:
-            raise InputError(f"{name.replace('_', ' ')} must be >= 0, got {v:g}",
-                             field=f"--{name.replace('_', '-')}")
-    for name in ("tank", "climb_speed", "descent_speed", "flow_rate"):
-        v = getattr(args, name)
-        if v is not None and v <= 0:
-            raise InputError(f"{name.replace('_', ' ')} must be > 0, got {v:g}",
-                             field=f"--{name.replace('_', '-')}")
-    if args.fleet and args.drones is not None:
-        raise InputError("--drones and --fleet both set the fleet; give one", field="--drones")
-    if args.fleet and args.preset:
-        raise InputError("--preset and --fleet both set the fleet; give one", field="--preset")
+        raise InputError(f"iterations must be >= 1, got {args.iterations}",
+                         field=Option("iterations"))
 
 
-def _fleet_file(args: argparse.Namespace) -> tuple[Drone, ...] | None:
-    if not args.fleet:
-        return None
-    return parse_fleet(read_text(args.fleet), args.fleet)
+def _mission_options(args: argparse.Namespace, **extra: Any) -> MissionOptions:
+    """The flags as MissionOptions: a flag sets the option its dest names; ``extra``
+    (options read from several flags or parsed: base, heights) and the fleet file as
+    read. The rules are in sprayplan.options."""
+    values = {k: v for k, v in vars(args).items()
+              if k in OPTION_NAMES and k not in ("base", "fleet") and v is not None}
+    fleet = parse_fleet(read_text(args.fleet), args.fleet) if args.fleet else None
+    return MissionOptions(**values | extra, fleet=fleet)
 
 
-def _drone_fields(args: argparse.Namespace, with_base: bool) -> dict[str, float | None]:
-    """Drone fields the options set on every drone (speed and endurance too when the fleet
-    comes from a preset or a fleet file)."""
-    names = ["reserve", "tank", "swap_time", "climb_speed", "descent_speed"]
-    if with_base:
-        names += ["speed", "endurance"]
-    assert all(n in DRONE_FIELDS for n in names)
-    return {n: getattr(args, n) for n in names if getattr(args, n) is not None}
+def _flags(parser: argparse.ArgumentParser) -> dict[str, str]:
+    """Option name -> its flag ("spray_time" -> "--spray-time"), from every command's
+    parser: how the command line names the options that errors name."""
+    out: dict[str, str] = {}
+    stack = [parser]
+    while stack:
+        p = stack.pop()
+        for a in p._actions:
+            if isinstance(a, argparse._SubParsersAction):
+                stack.extend(a.choices.values())
+            elif a.option_strings:
+                out.setdefault(a.dest, max(a.option_strings, key=len))
+    return out
 
 
-def _apply_fleet_options(mission: Mission, args: argparse.Namespace) -> Mission:
-    """--preset/--fleet and the per-drone options, then --dose/--flow-rate."""
-    fleet = _fleet_file(args)
-    mission = apply_fleet(mission, fleet=fleet, preset=args.preset,
-                          drones=args.drones if args.preset else None,
-                          fields=_drone_fields(args, with_base=bool(fleet or args.preset)))
-    return mission
-
-
-def _apply_motion_options(mission: Mission, args: argparse.Namespace) -> Mission:
-    """--motion, --vehicle-params and (for the vehicle model's end phase) --end."""
-    mission = apply_motion(mission, motion=args.motion, param_files=args.vehicle_params,
-                           end=getattr(args, "end", None))
-    warn_hold_rounding(mission, str(getattr(args, "targets", "") or "mission"))
-    return mission
-
-
-OUTPUT_NAMES = ("plan.json", "plan.csv", "routes.png")
+OUTPUT_NAMES = tuple(formats.output_names("plan"))  # plan.json, plan.csv, routes.png
 
 
 def _say(args: argparse.Namespace, text: str) -> None:
@@ -299,18 +267,17 @@ def _say(args: argparse.Namespace, text: str) -> None:
         print(f"sprayplan: {text}", file=sys.stderr, flush=True)
 
 
-def _stop(args: argparse.Namespace, mission: Mission, interrupt: Interrupt) -> Stop:
+def _stop(args: argparse.Namespace, mission: Mission, interrupt: Interrupt,
+          params: Any = None) -> Stop:
     """Ctrl-C, plus --iterations, plus (without --time-limit) the method's own budget."""
     criteria: list[Stop] = [interrupt]
     if args.iterations is not None:
         criteria.append(MaxIterations(args.iterations))
-    elif args.time_limit is None and args.method == "memetic":
-        # memetic's own default budget applies only when no stop is given: build it here
-        from .solvers.memetic import Params as MemeticParams
-
-        p = MemeticParams()
-        criteria += [MaxRuntime(p.default_time),
-                     NoImprovement(p.default_patience or max(500, 20 * mission.n))]
+    elif args.time_limit is None:
+        # the method's own budget applies only when no stop is given: build it here
+        own = default_stop(args.method, mission, params)
+        if own is not None:
+            criteria.append(own)
     return FirstOf(*criteria)
 
 
@@ -318,9 +285,8 @@ def plan_and_write(mission: Mission, args: argparse.Namespace) -> Result | None:
     """Check the output folder and options, solve (Ctrl-C ends the search and keeps the
     best plan), validate, write plan.json, plan.csv and routes.png (and the requested
     exports) as one set, print the summary. With --dry-run, only the checks."""
-    from .plot import write_route_map
-
-    formats, options = _export_request(args, mission)
+    exports, options = _export_request(args, mission)
+    params = method_params(args.method).from_file(args.params) if args.params else None
     out = Path(args.out)
     check_out_dir(out, OUTPUT_NAMES)
     if args.time_limit is None and args.iterations is None:
@@ -352,33 +318,32 @@ def plan_and_write(mission: Mission, args: argparse.Namespace) -> Result | None:
              f"{args.seed}); Ctrl-C stops and keeps the best plan")
         try:
             result = solve(mission, args.method, time_limit=args.time_limit, seed=args.seed,
-                           progress=bar, stop=_stop(args, mission, interrupt))
+                           params=params, progress=bar,
+                           stop=_stop(args, mission, interrupt, params))
         finally:
             bar.close()
         solver = {"method": result.method, "seed": result.seed, "runtime": result.runtime,
                   "time_limit": args.time_limit, "iterations": result.iterations}
         if args.iterations is not None:
             solver["max_iterations"] = args.iterations
+        if params is not None:
+            solver["params"] = params.to_dict()
         if interrupt.flag:
             solver["interrupted"] = True
-        exported: list[Path] = []
+        output = formats.Output(result.plan, solver, options,
+                                title=f"{mission.name or 'mission'}, {result.method}")
         with output_set(out) as tmp:  # all files or none
-            if formats:  # first: a plan that cannot be flown safely stops here
-                from .export import write_exports
-
-                exported = [out / p.name for p in write_exports(result.plan, tmp, formats, options)]
-            write_plan_json(result.plan, tmp / "plan.json", solver)
-            write_plan_csv(result.plan, tmp / "plan.csv")
-            write_route_map(result.plan, tmp / "routes.png",
-                            title=f"{mission.name or 'mission'}, {result.method}")
+            # exports first: a plan that cannot be flown safely stops here
+            exported = [out / p.name for p in formats.write_files(output, exports, tmp)]
+            formats.write_files(output, [f.key for f in formats.of("plan", geo=False)], tmp)
     _warn_idle(result)
     files = [out / n for n in OUTPUT_NAMES] + exported
     if args.json:
         print(json.dumps(summary_dict(result, files=[str(f) for f in files],
                                       interrupted=interrupt.flag), indent=1))
     elif not args.quiet:
-        print(result.summary())
-        print(f"wrote {out / 'plan.json'}, {out / 'plan.csv'}, {out / 'routes.png'}")
+        print(summary_table(result))
+        print("wrote " + ", ".join(str(out / n) for n in OUTPUT_NAMES))
         if exported:
             print(f"exported {len(exported)} files to {out}: "
                   + ", ".join(p.name for p in exported[:6])
@@ -408,12 +373,11 @@ def _export_request(args: argparse.Namespace, mission: Mission) -> tuple[list[st
     """The export formats and options, checked before solving (so bad options fail fast)."""
     if not getattr(args, "export", None):
         return [], None
-    from .export import ExportOptions, parse_formats
+    from .export import ExportOptions, read_dem
     from .export.items import check_exportable
     from .plan import Plan
 
-    formats = parse_formats(args.export)
-    from .export import read_dem
+    keys = formats.parse_formats(args.export)
 
     options = ExportOptions(frame=args.frame, sprayer=args.sprayer, servo=args.servo,
                             pwm_on=args.pwm_on, pwm_off=args.pwm_off, end=args.end,
@@ -426,26 +390,18 @@ def _export_request(args: argparse.Namespace, mission: Mission) -> tuple[list[st
         from .export.items import check_dem
 
         check_dem(mission, options.dem)
-    return formats, options
+    return keys, options
 
 
 def cmd_plan(args: argparse.Namespace) -> int:
-    _check_fleet_args(args)
+    options = _mission_options(args, base=_base_values(args.base) if args.base else None,
+                               heights=_height_model(args))
+    _check_solver_args(args)
     check_out_dir(args.out, OUTPUT_NAMES)
-    base = _base_values(args.base) if args.base else None
-    fleet = _fleet_file(args)
-    whole = bool(fleet or args.preset)  # speed/endurance then override the preset's figures
-    mission = read_mission(args.targets, base=base, drones=args.drones,
-                           speed=None if whole else args.speed,
-                           spray_time=args.spray_time,
-                           endurance=None if whole else args.endurance,
-                           crs=args.crs, base_crs=args.base_crs, columns=args.columns,
-                           heights=_height_model(args), fleet=fleet, preset=args.preset,
-                           drone_fields=_drone_fields(args, with_base=whole),
-                           dose=args.dose, flow_rate=args.flow_rate)
-    mission = _apply_motion_options(mission, args)
+    mission = read_mission(args.targets, options)
+    warn_hold_rounding(mission, str(args.targets))
     mission.check_feasible()  # an infeasible mission is reported alone
-    _warn_assumed(mission, args, whole)
+    _warn_assumed(mission, args, options.whole_fleet)
     plan_and_write(mission, args)
     return 0
 
@@ -489,17 +445,18 @@ def cmd_demo(args: argparse.Namespace) -> int:
     from .demo import demo_mission, write_sample_inputs
 
     if args.write_inputs:
-        check_out_dir(args.write_inputs, field="--write-inputs")
+        check_out_dir(args.write_inputs, field=Option("write_inputs"))
         written = write_sample_inputs(args.write_inputs)
         if not args.quiet:
             print("wrote " + ", ".join(str(p) for p in written))
         return 0
-    _check_fleet_args(args)
+    options = _mission_options(args)
+    _check_solver_args(args)
     check_out_dir(args.out, OUTPUT_NAMES)
     if args.n < 1:
-        raise InputError(f"n must be >= 1, got {args.n}", field="--n")
+        raise InputError(f"n must be >= 1, got {args.n}", field=Option("n"))
     if args.area <= 0:
-        raise InputError("area must be > 0", field="--area")
+        raise InputError("area must be > 0", field=Option("area"))
     mission = demo_mission(
         n=args.n, seed=args.field_seed, area=args.area, relief=args.relief,
         drones=3 if args.drones is None else args.drones,
@@ -508,11 +465,9 @@ def cmd_demo(args: argparse.Namespace) -> int:
         endurance=args.endurance,
     )
     if args.base:
-        mission = mission.replace(base=point(args.base, field="--base"))
-    mission = _apply_fleet_options(mission, args)
-    mission = apply_doses(mission, dose=args.dose, flow_rate=args.flow_rate,
-                          spray_given=args.spray_time is not None)
-    mission = _apply_motion_options(mission, args)
+        mission = mission.replace(base=point(args.base, field=Option("base")))
+    mission = apply(mission, options)
+    warn_hold_rounding(mission, "mission")
     mission.check_feasible()  # an infeasible mission is reported alone
     _warn_dose_without_flow(mission, args)
     plan_and_write(mission, args)
@@ -542,11 +497,11 @@ def cmd_serve(args: argparse.Namespace) -> int:
             f"({e})"
         ) from None
     if not 0 < args.port < 65536:
-        raise InputError(f"port must be 1..65535, got {args.port}", field="--port")
+        raise InputError(f"port must be 1..65535, got {args.port}", field=Option("port"))
     if args.workers is not None and args.workers < 1:
-        raise InputError(f"workers must be >= 1, got {args.workers}", field="--workers")
+        raise InputError(f"workers must be >= 1, got {args.workers}", field=Option("workers"))
     if args.max_targets is not None and args.max_targets < 1:
-        raise InputError(f"max targets must be >= 1, got {args.max_targets}", field="--max-targets")
+        raise InputError(f"max targets must be >= 1, got {args.max_targets}", field=Option("max_targets"))
     from .web.security import is_loopback, serve_token
 
     db = Path(args.db) if args.db else default_db_path()
@@ -581,9 +536,9 @@ def cmd_experiment(args: argparse.Namespace) -> int:
     from .experiments.paper_report import console_table, write_all
 
     if args.seeds < 1:
-        raise InputError(f"seeds must be >= 1, got {args.seeds}", field="--seeds")
+        raise InputError(f"seeds must be >= 1, got {args.seeds}", field=Option("seeds"))
     if args.n < 1:
-        raise InputError(f"n must be >= 1, got {args.n}", field="--n")
+        raise InputError(f"n must be >= 1, got {args.n}", field=Option("n"))
 
     def on_run(done: int, total: int, run: Any) -> None:
         if not args.quiet:
@@ -594,7 +549,7 @@ def cmd_experiment(args: argparse.Namespace) -> int:
     try:
         variants = pick_variants(args.methods.split(",")) if args.methods else VARIANTS
     except ValueError as e:
-        raise InputError(str(e), field="--methods") from None
+        raise InputError(str(e), field=Option("methods")) from None
     if args.quick:
         variants = quick_variants(variants)
     res = run_paper(seeds=args.seeds, n=args.n, jobs=args.jobs, variants=variants, on_run=on_run)
@@ -729,24 +684,18 @@ def build_parser() -> argparse.ArgumentParser:
 
 
 def cmd_simulate(args: argparse.Namespace) -> int:
-    from .io import atomic, read_plan
+    from .io import read_plan
     from .sim import campaign, check_history, simulate
     from .sim.events import Event, check_events, parse_battery, parse_fail, read_scenario
-    from .sim.output import (
-        campaign_lines,
-        coverage_line,
-        event_lines,
-        write_figures,
-        write_timeline,
-    )
+    from .sim.output import campaign_lines, coverage_line, event_lines
 
     if args.campaign is not None and args.campaign < 1:
         raise InputError(f"the campaign needs N >= 1 scenarios, got {args.campaign}",
-                         field="--campaign")
+                         field=Option("campaign"))
     if args.budget is not None and not args.budget > 0:
-        raise InputError(f"budget must be > 0 seconds, got {args.budget:g}", field="--budget")
+        raise InputError(f"budget must be > 0 seconds, got {args.budget:g}", field=Option("budget"))
     if args.rounds is not None and args.rounds < 0:
-        raise InputError(f"rounds must be >= 0, got {args.rounds}", field="--rounds")
+        raise InputError(f"rounds must be >= 0, got {args.rounds}", field=Option("rounds"))
     plan = read_plan(args.plan)
     m = plan.mission.m
     events = [parse_fail(s, m) for s in args.fail]
@@ -756,12 +705,12 @@ def cmd_simulate(args: argparse.Namespace) -> int:
     if args.scenario:
         events += read_scenario(args.scenario, m)
     check_events(events)
-    out = check_out_dir(args.out, ["campaign.json"] if args.campaign is not None else
-                        ["timeline.json", "timeline.png", "routes.png"])
+    out = check_out_dir(args.out, formats.output_names(
+        "campaign" if args.campaign is not None else "flight"))
     if args.campaign is not None:
         if events:
             raise InputError("a campaign draws its own events: drop --fail, --battery-factor, "
-                             "--join and --scenario", field="--campaign")
+                             "--join and --scenario", field=Option("campaign"))
         budget = 0.05 if args.budget is None else args.budget
         rounds = 30 if args.rounds is None else args.rounds
 
@@ -786,7 +735,7 @@ def cmd_simulate(args: argparse.Namespace) -> int:
                     args, "stopping the campaign after this scenario (Ctrl-C again to abort)")):
                 res = campaign(plan, args.campaign, args.seed, budget=budget, rounds=rounds,
                                progress=tick, stop=interrupt)
-        atomic.write_text(out / "campaign.json", json.dumps(res.to_dict(), indent=1) + "\n")
+        formats.write_files(formats.Output(plan, campaign=res), ["campaign"], out)
         if not args.quiet:
             print("\n".join(campaign_lines(res)))
             print(f"wrote {out / 'campaign.json'}")
@@ -803,14 +752,15 @@ def cmd_simulate(args: argparse.Namespace) -> int:
     history = simulate(plan, events, budget=budget, rounds=rounds, seed=args.seed)
     report = check_history(history)
     with output_set(out) as tmp:
-        write_timeline(history, tmp / "timeline.json", report)
-        figures = [out / f.name for f in write_figures(history, tmp)]
+        written = formats.write_files(formats.Output(history.plan, history=history, report=report),
+                                      [f.key for f in formats.of("flight")], tmp)
+    files = [out / p.name for p in written]
     if not args.quiet:
         print("\n".join(event_lines(history) or ["no events: the plan flies as planned"]))
         print(coverage_line(history, report))
         for v in report.violations[:10]:
             print(f"  check: {v}")
-        print(f"wrote {out / 'timeline.json'}, " + ", ".join(str(f) for f in figures))
+        print("wrote " + ", ".join(str(f) for f in files))
     return 0 if report.ok else 1
 
 
@@ -835,6 +785,11 @@ def main(argv: Sequence[str] | None = None) -> int:
     _setup_logging()
     parser = build_parser()
     args = parser.parse_args(argv)
+    flags = _flags(parser)
+
+    def flag(name: str) -> str:
+        return flags.get(name, name)
+
     if getattr(args, "quiet", False):
         log.setLevel(logging.ERROR)
     try:
@@ -843,16 +798,16 @@ def main(argv: Sequence[str] | None = None) -> int:
     except _Interrupted:
         return 130
     except InputError as e:
-        print(f"sprayplan: error: {e}", file=sys.stderr)
+        print(f"sprayplan: error: {e.describe(flag)}", file=sys.stderr)
         return 2
     except InfeasibleError as e:
-        print(f"sprayplan: error: {e}", file=sys.stderr)
+        print(f"sprayplan: error: {e.describe(flag)}", file=sys.stderr)
         return 3
     except PlanValidationError as e:
         print(f"sprayplan: internal error: {e}", file=sys.stderr)
         return 4
     except SprayplanError as e:
-        print(f"sprayplan: error: {e}", file=sys.stderr)
+        print(f"sprayplan: error: {e.describe(flag)}", file=sys.stderr)
         return 2
     except KeyboardInterrupt:
         print("sprayplan: interrupted; nothing written", file=sys.stderr)

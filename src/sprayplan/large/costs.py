@@ -130,7 +130,7 @@ def sparse_costs(mission: Mission, drone: int = 0, k: int = 16) -> SparseCosts:
     key = ("sparse", mission.drones[drone].motion_key, k)
     cached = mission._cache.get(key)
     if cached is not None:
-        return cached  # type: ignore[return-value]
+        return cached
     near, rad, fwd, back = neighbour_times(mission, drone, k)
     n = mission.n
     d = mission.drones[drone]
@@ -145,5 +145,5 @@ def sparse_costs(mission: Mission, drone: int = 0, k: int = 16) -> SparseCosts:
     for a in (cost, base):
         a.setflags(write=False)
     out = SparseCosts(mission, drone, near, np.ascontiguousarray(cost), base, rad)
-    mission._cache[key] = out  # type: ignore[assignment]
+    mission._cache[key] = out
     return out

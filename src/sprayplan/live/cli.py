@@ -9,7 +9,7 @@ import threading
 from pathlib import Path
 from typing import Any
 
-from ..errors import InputError
+from ..errors import InputError, Option
 
 
 def _vehicle(text: str) -> tuple[int, str]:
@@ -98,9 +98,10 @@ def _stdin_commands(queue: Any) -> None:
 
 def cmd_fly(args: argparse.Namespace) -> int:
     from ..export.items import ExportOptions
-    from ..io import read_plan, read_text
+    from ..formats import FORMATS, Output
+    from ..io import atomic, read_plan, read_text
     from ..sim.check import check_history
-    from ..sim.output import coverage_line, write_timeline
+    from ..sim.output import coverage_line
     from .clock import ScaledClock
     from .control import FlyOptions, MissionControl
     from .link import LinkError
@@ -115,15 +116,15 @@ def cmd_fly(args: argparse.Namespace) -> int:
     bad = sorted(k for k in vehicles if k > m.m)
     if bad:
         raise InputError(f"drone {bad[0]} does not exist: the plan has {m.m} drones",
-                         field="--vehicle")
+                         field=Option("vehicle"))
     missing = [k for k in range(1, m.m + 1) if k not in vehicles]
     if missing:
         raise InputError(f"no connection for drone(s) {', '.join(map(str, missing))}: give "
-                         "--vehicle K=CONNECTION for each", field="--vehicle")
+                         "--vehicle K=CONNECTION for each", field=Option("vehicle"))
     for name in ("link_timeout", "home_tolerance", "time_scale", "budget"):
         if not getattr(args, name) > 0:
             raise InputError(f"{name.replace('_', ' ')} must be > 0",
-                             field="--" + name.replace("_", "-"))
+                             field=Option(name))
     export = ExportOptions(frame=args.frame, sprayer=args.sprayer, servo=args.servo,
                            pwm_on=args.pwm_on, pwm_off=args.pwm_off,
                            takeoff_clearance=args.takeoff_clearance,
@@ -140,7 +141,7 @@ def cmd_fly(args: argparse.Namespace) -> int:
         mc = MissionControl(plan, {k - 1: a for k, a in vehicles.items()}, export=export,
                             options=opts, clock=ScaledClock(args.time_scale), confirm=confirm)
     except LinkError as e:
-        raise InputError(str(e), field="--vehicle") from None
+        raise InputError(str(e), field=Option("vehicle")) from None
     if args.auto:
         threading.Thread(target=_stdin_commands, args=(mc.commands,), daemon=True).start()
         print("type 'fail K' and Enter to take drone K out", file=sys.stderr)
@@ -154,7 +155,8 @@ def cmd_fly(args: argparse.Namespace) -> int:
         mc.close()
     report = check_history(history, tol=1e-3)
     out = Path(args.out)
-    write_timeline(history, out / "flight-log.json", report)
+    log = FORMATS["timeline"].render(Output(history.plan, history=history, report=report))
+    atomic.write_bytes(out / "flight-log.json", log)
     print(coverage_line(history, report))
     for v in report.violations[:10]:
         print(f"  check: {v}")
