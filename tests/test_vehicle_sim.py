@@ -77,3 +77,51 @@ def test_random_events_on_vehicle_plans_keep_the_history_sound(vehicle_limited, 
     events = random_events(np.random.default_rng(seed), vehicle_limited.mission.m,
                            vehicle_limited.makespan)
     _ok(simulate(vehicle_limited, events, seed=seed, **BUDGET))
+
+
+def _home_by_rtl(h, k, rise, rtl_dur=None, **change):
+    """History h with drone k's last leg home replaced by a climb of ``rise`` m cut in the
+    air and a flight home from there (an RTL unless ``change`` says otherwise)."""
+    import dataclasses
+
+    from sprayplan.sim import fleet_view as fv
+
+    segs = [list(s) for s in h.segments]
+    last = segs[k][-1]
+    assert last.kind == "fly" and last.node1 == 0 and last.node0 not in (0, None)
+    q = last.p0 + np.array([0.0, 0.0, rise])
+    climb = 2.0 * float(h.plan.mission.drones[k].travel_time(last.p0, q))
+    cut = dataclasses.replace(last, t1=last.t0 + climb, p1=q, node1=None,
+                              battery1=last.battery0 - climb)
+    dur = fv.rtl_time(h.plan.mission, k, q) if rtl_dur is None else rtl_dur
+    home = dataclasses.replace(last, t0=cut.t1, t1=cut.t1 + dur, p0=q, node0=None,
+                               battery0=cut.battery1, battery1=cut.battery1 - dur,
+                               started=cut.t1, rtl=True)
+    home = dataclasses.replace(home, **change)
+    segs[k][-1:] = [cut, home]
+    return dataclasses.replace(h, segments=segs)
+
+
+def test_checker_takes_an_rtl_from_the_air_on_the_rtl_time_only(vehicle):
+    """A live drone sent home mid-leg flies the vehicle's RTL from where it is: the checker
+    times it by the RTL model; a straight leg from the air, or a wrong time, stays an error."""
+    from sprayplan.sim import fleet_view as fv
+
+    h = simulate(vehicle)
+    _ok(h)
+    m = vehicle.mission
+    k = 1
+    _ok(_home_by_rtl(h, k, 3.0))
+    q = h.segments[k][-1].p0 + np.array([0.0, 0.0, 3.0])
+    rtl = fv.rtl_time(m, k, q)
+    # the RTL climbs to RTL_ALT, loiters and lands: longer than the straight line home
+    assert rtl > float(m.drones[k].travel_time(q, m.flight_points[0])) + 5.0
+    straight = _home_by_rtl(h, k, 3.0, rtl_dur=float(m.drones[k].travel_time(
+        q, m.flight_points[0])), rtl=False)
+    assert any("flies straight from a point in the air" in v
+               for v in check_history(straight).violations)
+    fast = _home_by_rtl(h, k, 3.0, rtl_dur=0.8 * rtl)
+    assert any("the leg takes" in v for v in check_history(fast).violations)
+    x = int(h.segments[k][-1].node0)
+    elsewhere = _home_by_rtl(h, k, 3.0, node1=x, p1=m.flight_points[x])
+    assert any("RTL" in v for v in check_history(elsewhere).violations)

@@ -165,7 +165,7 @@ class MissionControl:
 
     def _seg(self, st: _Drone, kind: str, t0: float, t1: float, p0: np.ndarray, p1: np.ndarray,
              node0: int | None, node1: int | None, target: int | None = None,
-             aborted: bool = False) -> None:
+             aborted: bool = False, rtl: bool = False) -> None:
         b0, l0 = st.battery, st.tank
         b1 = b0 - (t1 - t0) if kind != "swap" else fv.endurance(self.mission.drones[st.k])
         l1 = l0
@@ -176,7 +176,8 @@ class MissionControl:
         sortie = sum(1 for s in st.segments if s.kind == "swap") + 1
         st.segments.append(Segment(st.k, kind, t0, t1, np.asarray(p0, dtype=np.float64).copy(),
                                    np.asarray(p1, dtype=np.float64).copy(), node0, node1, b0, b1,
-                                   l0, l1, sortie, target, started=t0, aborted=aborted))
+                                   l0, l1, sortie, target, started=t0, aborted=aborted,
+                                   rtl=rtl))
         st.battery, st.tank = b1, l1
 
     def _position(self, st: _Drone) -> np.ndarray:
@@ -195,7 +196,8 @@ class MissionControl:
             st.hold = st.arrived = None
             p = self.fp[x + 1].copy()
         elif st.phase in ("air", "home"):
-            self._seg(st, "fly", st.leg_t0, max(t, st.leg_t0), st.point, p, st.node, None)
+            self._seg(st, "fly", st.leg_t0, max(t, st.leg_t0), st.point, p, st.node, None,
+                      rtl=st.phase == "home" and st.node is None)
         st.node, st.point, st.leg_t0 = None, p, t
         return p
 
@@ -275,7 +277,8 @@ class MissionControl:
         return len(sv) >= ch and sv[ch - 1] >= (self.export.pwm_on + self.export.pwm_off) / 2
 
     def _landed(self, st: _Drone, t: float) -> None:
-        self._seg(st, "fly", st.leg_t0, max(t, st.leg_t0), st.point, self.fp[0], st.node, 0)
+        self._seg(st, "fly", st.leg_t0, max(t, st.leg_t0), st.point, self.fp[0], st.node, 0,
+                  rtl=st.phase == "home" and st.node is None)
         st.phase, st.node, st.point, st.leg_t0 = "ground", 0, self.fp[0].copy(), t
         st.landed_at, st.swapped, st.upload = t, False, None
         pct = st.link.t.battery
@@ -389,7 +392,7 @@ class MissionControl:
             return
         p = self._cut(st, t)
         st.phase, st.queue = "home", []
-        st.home_eta = t + float(self.mission.drones[st.k].travel_time(p, self.fp[0]))
+        st.home_eta = t + fv.rtl_time(self.mission, st.k, p)
         self.note(t, "home", st.k, f"drone {st.k + 1} sent home (RTL): {why}")
 
     def _upload(self, st: _Drone, up: Upload, t: float) -> bool:

@@ -14,7 +14,8 @@ a waypoint is followed by one at the same place, or the base at the end). A leg 
 of the mission's nodes takes the motion model's leg time (``Mission.leg_time``, which under
 the vehicle model is the flight controller's stop-to-stop profile with take-off and end
 phases); a leg started from a point in the air (after LOITER) takes ``Drone.travel_time``,
-as the simulator's legs from a point do. The time is spread along the leg's corners in
+as the simulator's legs from a point do; an RTL from a point in the air takes the
+motion model's RTL time from there (``fleet_view.rtl_time``). The time is spread along the leg's corners in
 proportion to their length, and every corner is reported reached. A waypoint hold lasts the
 whole seconds ArduCopter keeps (``motion.flown_hold``). Battery: seconds of endurance,
 drained in the air at ``Faults.drain`` per second, reported in percent; it is swapped
@@ -376,8 +377,24 @@ class EmulatedVehicle:
             self.servo[ch] = 1100
         if self.landed:
             return
-        dur = float(self.d.travel_time(self.pos, self.fp[0]))
-        self.leg = _Leg([t, t + dur], [self.pos.copy(), self.fp[0].copy()], [None, -1], "land")
+        # the flight controller's RTL from rest here: climb, fly home, (loiter,) land
+        dur = fv.rtl_time(self.mission, self.k, self.pos)
+        base = self.fp[0]
+        top = self.pos[2]
+        if self.d.vehicle is not None and self.d.flies_vehicle:
+            top = base[2] + float(motion_model.rtl_altitude(
+                self.d.vehicle, float(np.hypot(*(self.pos[:2] - base[:2]))),
+                float(self.pos[2] - base[2])))
+        up = np.array([self.pos[0], self.pos[1], top])
+        over = np.array([base[0], base[1], top])
+        corners = [self.pos.copy(), up, over, base.copy()]
+        lengths = [float(self.d.travel_time(corners[i - 1], corners[i])) for i in range(1, 4)]
+        total = sum(lengths)
+        ts = [t]
+        for ln in lengths:
+            ts.append(ts[-1] + (dur * ln / total if total > 0 else 0.0))
+        ts[-1] = t + dur
+        self.leg = _Leg(ts, corners, [None, None, None, -1], "land")
         self.from_point = False
 
     def set_mode(self, t: float, mode: int) -> None:

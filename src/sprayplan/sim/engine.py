@@ -62,6 +62,7 @@ class Segment:
     started: float | None = None  # when the spray (or leg) began: they may be cut in pieces
     leg_from: int | None = None  # a leg's rest after a cut: the node the leg left
     aborted: bool = False  # spray cut short (failure or battery): it does not count
+    rtl: bool = False  # a flight home from a point in the air by the vehicle's RTL (live logs)
 
     def at(self, t: float) -> tuple[np.ndarray, float, float]:
         """(position, battery, tank) at time t in [t0, t1] (linear in between)."""
@@ -81,6 +82,8 @@ class Segment:
             out["target"] = self.target
         if self.aborted:
             out["aborted"] = True
+        if self.rtl:
+            out["rtl"] = True
         return out
 
 
