@@ -572,6 +572,7 @@ def cmd_serve(args: argparse.Namespace) -> int:
         timeout_graceful_shutdown=5,
     ))
     app.state.stopping = lambda: server.should_exit  # open event streams end on Ctrl-C
+    app.state.live_feed = Path(args.live) if args.live else None  # the map's live view
     server.run()
     return 0
 
@@ -664,6 +665,8 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--workers", type=int, help="solver processes at once (default: cores - 1)")
     p.add_argument("--max-targets", type=int, help="targets per mission (default 3000)")
     p.add_argument("--quiet", "-q", action="store_true", help="log only warnings")
+    p.add_argument("--live", metavar="LIVE.jsonl", help="show this flight live on the map "
+                   "page: the live.jsonl that sprayplan fly writes in its --out folder")
     p.set_defaults(func=cmd_serve)
 
     p = sub.add_parser("presets", help="list the drone presets (figures and their sources)")

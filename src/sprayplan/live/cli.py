@@ -56,7 +56,8 @@ def add_parser(sub: Any, number: Any) -> None:
         description="Upload each drone's sorties to its vehicle (verified by reading them "
         "back), arm and start them on confirmation (or --auto), follow them, and re-plan the "
         "trees left when a drone fails, loses its link or runs low on battery. Writes "
-        "flight-log.json (sprayplan.timeline/1).")
+        "flight-log.json (sprayplan.timeline/1) and, as it flies, live.jsonl for the map "
+        "page's live view (sprayplan serve --live OUT/live.jsonl).")
     p.add_argument("plan", help="plan file (plan.json of a geo survey)")
     p.add_argument("--vehicle", action="append", default=[], type=_vehicle,
                    metavar="DRONE=CONNECTION",
@@ -73,7 +74,8 @@ def add_parser(sub: Any, number: Any) -> None:
     p.add_argument("--time-scale", type=number, default=1.0,
                    help="the controller's clock runs this many times faster than real time "
                    "(for a sped-up emulator; 1 for real vehicles)")
-    p.add_argument("--budget", type=number, default=0.2, help="re-plan budget, s (default 0.2)")
+    p.add_argument("--budget", type=number, default=0.1,
+                   help="in-flight re-plan budget, s (default 0.1)")
     p.add_argument("--seed", type=int, default=0, help="re-plan seed")
     p.add_argument("--out", default="sprayplan-out/fly", help="output folder")
     e = p.add_argument_group("mission items (as the exporter writes them)")
@@ -103,6 +105,7 @@ def cmd_fly(args: argparse.Namespace) -> int:
     from ..sim.output import coverage_line, write_timeline
     from .clock import ScaledClock
     from .control import FlyOptions, MissionControl
+    from .feed import LiveFeed
     from .link import LinkError
 
     plan = read_plan(args.plan)
@@ -136,11 +139,16 @@ def cmd_fly(args: argparse.Namespace) -> int:
               "Arm and start? [y/N] ", end="", flush=True)
         return sys.stdin.readline().strip().lower() in ("y", "yes")
 
+    out = Path(args.out)
+    feed = LiveFeed(out / "live.jsonl", m)
     try:
         mc = MissionControl(plan, {k - 1: a for k, a in vehicles.items()}, export=export,
-                            options=opts, clock=ScaledClock(args.time_scale), confirm=confirm)
+                            options=opts, clock=ScaledClock(args.time_scale), confirm=confirm,
+                            feed=feed)
     except LinkError as e:
+        feed.close()
         raise InputError(str(e), field="--vehicle") from None
+    print(f"live view: sprayplan serve --live {out / 'live.jsonl'}", file=sys.stderr)
     if args.auto:
         threading.Thread(target=_stdin_commands, args=(mc.commands,), daemon=True).start()
         print("type 'fail K' and Enter to take drone K out", file=sys.stderr)
@@ -153,8 +161,9 @@ def cmd_fly(args: argparse.Namespace) -> int:
     finally:
         mc.close()
     report = check_history(history, tol=1e-3)
-    out = Path(args.out)
     write_timeline(history, out / "flight-log.json", report)
+    feed.close({"t": history.completion, "summary": coverage_line(history, report),
+                "ok": report.ok, "unserved": list(history.unserved)})
     print(coverage_line(history, report))
     for v in report.violations[:10]:
         print(f"  check: {v}")

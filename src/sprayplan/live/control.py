@@ -47,11 +47,13 @@ from ..sim.replan import Start, replan
 from ._mav import ML
 from .clock import ScaledClock
 from .emulator import COPTER_MODES
-from .link import Link, LinkError
+from .feed import LiveFeed
+from .link import Link, LinkError, upload_verified_all
 from .sorties import Upload, base_sortie
 
 log = logging.getLogger("sprayplan")
 EKF_ABS = ML.EKF_POS_HORIZ_ABS | ML.EKF_POS_VERT_ABS
+COMMIT_WALL = 1.0  # wall seconds a re-plan's decision and uploads may take before take-over
 
 
 @dataclass(frozen=True)
@@ -68,7 +70,7 @@ class FlyOptions:
     link_timeout: float = 5.0
     home_tolerance: float = 5.0
     retries: int = 2
-    budget: float = 0.2
+    budget: float = 0.1
     rounds: int = 50
     seed: int = 0
     landed_alt: float = 1.0
@@ -116,8 +118,10 @@ class MissionControl:
     def __init__(self, plan: Plan, addresses: dict[int, str], *,
                  export: ExportOptions | None = None, options: FlyOptions | None = None,
                  clock: ScaledClock | None = None,
-                 confirm: Callable[[int, Upload], bool] | None = None) -> None:
+                 confirm: Callable[[int, Upload], bool] | None = None,
+                 feed: LiveFeed | None = None) -> None:
         self.plan = plan
+        self.feed = feed
         self.mission: Mission = plan.mission
         self.export = export or ExportOptions()
         self.opt = options or FlyOptions()
@@ -162,6 +166,8 @@ class MissionControl:
         entry.update(extra)
         self.log.append(entry)
         log.info("t=%.1f %s", t, message)
+        if self.feed is not None:
+            self.feed.write({"type": "event", **entry})
 
     def _seg(self, st: _Drone, kind: str, t0: float, t1: float, p0: np.ndarray, p1: np.ndarray,
              node0: int | None, node1: int | None, target: int | None = None,
@@ -208,6 +214,8 @@ class MissionControl:
         if kind == "GLOBAL_POSITION_INT":
             st.lla = (msg.lat / 1e7, msg.lon / 1e7, msg.alt / 1000.0)
             st.relative_alt = msg.relative_alt / 1000.0
+            if self.feed is not None and self.feed.due(st.k):
+                self.feed.position(t, st.k, self._position(st), st.phase, st.link.t.battery)
         elif kind == "SERVO_OUTPUT_RAW":
             st.pwm = [int(getattr(msg, f"servo{i}_raw")) for i in range(1, 17)]
         if t < st.since and kind != "GLOBAL_POSITION_INT" and kind != "SERVO_OUTPUT_RAW":
@@ -247,6 +255,9 @@ class MissionControl:
                     self.doubled.append(sp)
                 else:
                     self.sprays[x] = sp
+                if self.feed is not None:
+                    self.feed.write({"type": "spray", "t": sp.end, "drone": st.k, "target": x,
+                                     "start": sp.t, "end": sp.end})
                 st.leg_t0 = t0 + float(self.tau[x])
                 self._check_battery(st, t)
             else:
@@ -396,17 +407,32 @@ class MissionControl:
         self.note(t, "home", st.k, f"drone {st.k + 1} sent home (RTL): {why}")
 
     def _upload(self, st: _Drone, up: Upload, t: float) -> bool:
+        return self._upload_all([(st, up)], t)[0]
+
+    def _upload_all(self, jobs: list[tuple[_Drone, Upload]], t: float) -> list[bool]:
+        """Upload and verify each drone's mission, all vehicles at once, up to ``retries``
+        attempts each; True where the vehicle holds exactly that mission."""
+        ok = [False] * len(jobs)
+        todo = list(range(len(jobs)))
         for attempt in range(1, self.opt.retries + 1):
-            st.uploads += 1
-            try:
-                st.link.upload_verified(up.items)
-                self.note(t, "upload", st.k, f"drone {st.k + 1}: {len(up.items)} items uploaded "
-                          f"and verified ({len(up.targets)} trees)")
-                return True
-            except LinkError as e:
-                self.note(t, "upload", st.k, f"{e} (attempt {attempt}/{self.opt.retries}); not "
-                          "armed")
-        return False
+            if not todo:
+                break
+            for j in todo:
+                jobs[j][0].uploads += 1
+            errors = upload_verified_all([(jobs[j][0].link, jobs[j][1].items) for j in todo])
+            left = []
+            for j, e in zip(todo, errors, strict=True):
+                st, up = jobs[j]
+                if e is None:
+                    ok[j] = True
+                    self.note(t, "upload", st.k, f"drone {st.k + 1}: {len(up.items)} items "
+                              f"uploaded and verified ({len(up.targets)} trees)")
+                else:
+                    left.append(j)
+                    self.note(t, "upload", st.k, f"{e} (attempt {attempt}/{self.opt.retries}); "
+                              "not armed")
+            todo = left
+        return ok
 
     def _start(self, st: _Drone) -> float:
         if st.link.command(ML.MAV_CMD_DO_SET_MISSION_CURRENT, 1) != ML.MAV_RESULT_ACCEPTED:
@@ -478,7 +504,7 @@ class MissionControl:
         if up is None:
             return None
         tm = self.mission.time_matrix(st.k)
-        margin = max(2.0, 1.0 * self.clock.scale)
+        margin = max(2.0, COMMIT_WALL * self.clock.scale)
         if st.hold is not None or st.arrived is not None:
             x = st.hold[0] if st.hold is not None else st.arrived[0]  # type: ignore[index]
             t_arr = st.hold[2] if st.hold is not None else st.arrived[1]  # type: ignore[index]
@@ -575,6 +601,7 @@ class MissionControl:
         res = replan(m, t, starts, pool, budget=self.opt.budget, rounds=self.opt.rounds,
                      seed=self.opt.seed * 1_000_003 + len(self.replans))
         ok = True
+        jobs: list[tuple[_Drone, Upload, Upload, int]] = []  # (drone, new, old, last item kept)
         for s, dp in zip(starts, res.plans, strict=True):
             st = self.drones[s.drone]
             st.queue = [list(q) for q in dp.sorties]
@@ -600,24 +627,33 @@ class MissionControl:
                 forced.add(st.k)
                 ok = False
                 continue
-            if not self._upload(st, up, t):
+            jobs.append((st, up, old, end))
+        verified_all = self._upload_all([(st, up) for st, up, _, _ in jobs], t)
+        for (st, up, old, end), verified in zip(jobs, verified_all, strict=True):
+            if not verified:
                 self.fail(st.k, "its new mission could not be uploaded and verified")
                 ok = False
                 continue
-            self._drain(st)
-            cur = st.link.t.current
-            if cur is not None and cur > end and st.phase == "air":
-                # too late: it flies past the point the new mission takes over at; put the
-                # old mission back and let it finish its sortie as it was
-                self.note(t, "upload", st.k, f"drone {st.k + 1}: the new mission came after "
-                          f"item {end} (it is at {cur}); its old mission is put back")
-                if not self._upload(st, old, t):
-                    self._home(st, st.link.vehicle_time(), "its old mission could not be "
-                               "put back")
+            # what it reported before the vehicle accepted the new mission was of the old
+            # one, what came after of the new one (the two agree up to item ``end``)
+            ack, late = st.link.reply_time, None
+            while st.link.events and st.alive:
+                t_e, msg = st.link.events.popleft()
+                if st.upload is old and t_e >= ack:
+                    st.upload = up
+                if st.upload is old and msg.get_type() == "MISSION_CURRENT" \
+                        and int(msg.seq) > end:
+                    late = int(msg.seq)
+                self._handle(st, t_e, msg)
+            if st.alive and st.upload is old:
+                st.upload = up
+            if late is not None and st.alive and st.phase == "air":
+                # too late: it had left the items the two missions share, so the item it
+                # flies was replaced under it: home, and its trees go to the others
+                self._home(st, st.link.vehicle_time(), f"the new mission came after it had "
+                           f"left item {end} (it was at {late})")
                 forced.add(st.k)
                 ok = False
-                continue
-            st.upload = up
         latency = time.perf_counter() - wall0
         self.latencies.append(latency)
         positions = {s.drone: [float(v) for v in s.point] for s in starts}
@@ -629,6 +665,10 @@ class MissionControl:
         if res.unserved:
             msg += f"; {len(res.unserved)} trees no drone left can reach: unserved"
         self.note(t, "replan", None, msg, latency=latency, makespan=res.makespan)
+        if self.feed is not None:
+            self.feed.write({"type": "replan", "t": t, "unserved": list(res.unserved),
+                             "plans": [{"drone": p.drone, "first": p.first,
+                                        "sorties": p.sorties} for p in res.plans]})
         return ok
 
     # the loop -----------------------------------------------------------------------------
@@ -643,6 +683,20 @@ class MissionControl:
                 t, msg = st.link.events.popleft()
                 if st.alive:
                     self._handle(st, t, msg)
+
+    def prepare(self) -> None:
+        """What every re-plan needs, done before the flight so that no decision waits for
+        it: the re-planner's kernels (compiled or loaded from numba's cache), each drone's
+        leg times and the clearance check's ground model."""
+        from ..warmup import warm_up
+        from .sorties import prepare as prepare_sorties
+
+        warm_up(simulator=True)
+        m = self.mission
+        for k in range(m.m):
+            m.time_matrix(k)
+            m.cost_matrix(k)
+        prepare_sorties(self.plan, self.export)
 
     def ready(self) -> None:
         """Wait for every vehicle and check it can fly; a drone not ready is left out."""
@@ -723,6 +777,7 @@ class MissionControl:
 
     def run(self) -> History:
         """Fly until every drone left is on the ground with nothing more to fly."""
+        self.prepare()
         self.ready()
         if self._pending:
             self.replan("; ".join(self._pending))

@@ -10,6 +10,7 @@ reading them.
 from __future__ import annotations
 
 import logging
+import select
 import socket
 import time
 from collections import deque
@@ -23,6 +24,7 @@ from .clock import ScaledClock
 
 log = logging.getLogger("sprayplan")
 GCS_SYSID = 255
+READ_WINDOW = 8  # read-back requests in flight at once
 MISSION_RESULTS = {v.name: k for k, v in ML.enums["MAV_MISSION_RESULT"].items()}
 
 
@@ -223,67 +225,167 @@ class Link:
                                         0, 0, 0, 0, 0, 0, 0)
 
     # the mission protocol -----------------------------------------------------------------
-    def upload(self, items: Sequence[dict[str, Any]]) -> None:
-        """MISSION_COUNT, answer each MISSION_REQUEST(_INT) with MISSION_ITEM_INT, until
-        MISSION_ACK; raise LinkError unless it is MAV_MISSION_ACCEPTED."""
-        self.pump()
-        last = [-1]
-
-        def count() -> None:
-            if last[0] < 0:  # no request yet: the count may be lost
-                self.conn.mav.mission_count_send(self.target, 1, len(items))
-            else:  # the item may be lost: send it again
-                self.conn.mav.mission_item_int_send(self.target, 1, **items[last[0]])
-
-        def answer(msg: Any) -> None:
-            if msg.get_type() in ("MISSION_REQUEST_INT", "MISSION_REQUEST") \
-                    and 0 <= msg.seq < len(items):
-                last[0] = int(msg.seq)
-                self.conn.mav.mission_item_int_send(self.target, 1, **items[msg.seq])
-
-        self.conn.mav.mission_count_send(self.target, 1, len(items))
-        ack = self._wait(lambda m: m.get_type() == "MISSION_ACK", "MISSION_ACK", on=answer,
-                         resend=count)
-        if ack.type != ML.MAV_MISSION_ACCEPTED:
-            name = ML.enums["MAV_MISSION_RESULT"][ack.type].name \
-                if ack.type in ML.enums["MAV_MISSION_RESULT"] else str(ack.type)
-            raise LinkError(f"drone {self.drone + 1}: upload refused ({name})")
-
-    def download(self) -> list[Any]:
-        """Read the vehicle's mission back (MISSION_REQUEST_LIST ... MISSION_ACK)."""
-        self.pump()
-
-        def ask_list() -> None:
-            self.conn.mav.mission_request_list_send(self.target, 1)
-
-        ask_list()
-        cnt = self._wait(lambda m: m.get_type() == "MISSION_COUNT", "MISSION_COUNT",
-                         resend=ask_list)
-        out: list[Any] = []
-        for seq in range(int(cnt.count)):
-            def ask(s: int = seq) -> None:
-                self.conn.mav.mission_request_int_send(self.target, 1, s)
-
-            def item(m: Any, s: int = seq) -> bool:
-                return bool(m.get_type() == "MISSION_ITEM_INT" and m.seq == s)
-
-            ask()
-            out.append(self._wait(item, f"MISSION_ITEM_INT {seq}", resend=ask))
-        self.conn.mav.mission_ack_send(self.target, 1, ML.MAV_MISSION_ACCEPTED)
-        return out
-
     def upload_verified(self, items: Sequence[dict[str, Any]]) -> None:
-        """Upload, read back and compare item by item; raise LinkError on any difference."""
-        self.upload(items)
-        back = self.download()
-        if len(back) != len(items):
-            raise LinkError(f"drone {self.drone + 1}: read back {len(back)} items, sent "
-                            f"{len(items)}")
-        for a, b in zip(items, back, strict=True):
-            diff = _same(a, b)
-            if diff is not None and a["seq"] != 0:  # the vehicle rewrites home (item 0)
-                raise LinkError(f"drone {self.drone + 1}: item {a['seq']} read back differs "
-                                f"({diff})")
+        """Upload, read back and compare item by item; raise LinkError on any refusal,
+        timeout or difference (``upload_verified_all`` for one vehicle)."""
+        err = upload_verified_all([(self, items)])[0]
+        if err is not None:
+            raise err
 
     def close(self) -> None:
         self.conn.close()
+
+
+class _Transfer:
+    """One vehicle's upload then read-back, as a state machine driven by its messages (so
+    several vehicles' transfers run at once): MISSION_COUNT, each MISSION_REQUEST_INT
+    answered, MISSION_ACK; MISSION_REQUEST_LIST, MISSION_COUNT, each item requested in turn;
+    the final MISSION_ACK and the comparison. Lost datagrams are resent every ``every`` s."""
+
+    def __init__(self, link: Link, items: Sequence[dict[str, Any]], every: float,
+                 window: int) -> None:
+        self.link, self.items, self.every, self.window = link, items, every, max(1, window)
+        self.state = "upload"
+        self.sent = -1  # the last item sent (upload), or requested (read-back)
+        self.got: dict[int, Any] = {}  # items read back, by seq
+        self.asked: set[int] = set()  # read-back requests outstanding
+        self.back: list[Any] = []
+        self.count = 0
+        self.error: LinkError | None = None
+        self.step_deadline = time.monotonic() + link.timeout
+        self.again = time.monotonic() + every
+        link.pump()
+        link.conn.mav.mission_count_send(link.target, 1, len(items))
+
+    @property
+    def done(self) -> bool:
+        return self.state in ("ok", "failed")
+
+    def _fail(self, why: str) -> None:
+        self.state, self.error = "failed", LinkError(f"drone {self.link.drone + 1}: {why}")
+
+    def _progress(self) -> None:
+        self.step_deadline = time.monotonic() + self.link.timeout
+        self.again = time.monotonic() + self.every
+
+    def _request_window(self, again: bool = False) -> None:
+        """Ask for the next items not yet read back, up to ``window`` outstanding (each
+        MISSION_REQUEST_INT is answered on its own, so they may travel together); ``again``:
+        ask once more for those outstanding (a datagram may be lost)."""
+        if again:
+            self.asked = {q for q in self.asked if q not in self.got}
+            for q in sorted(self.asked):
+                self.link.conn.mav.mission_request_int_send(self.link.target, 1, q)
+        self.asked -= set(self.got)
+        q = self.sent + 1
+        while len(self.asked) < self.window and q < self.count:
+            if q not in self.got:
+                self.link.conn.mav.mission_request_int_send(self.link.target, 1, q)
+                self.asked.add(q)
+            self.sent = q
+            q += 1
+
+    def on(self, t: float, msg: Any) -> None:
+        k = msg.get_type()
+        mav, target = self.link.conn.mav, self.link.target
+        if self.state == "upload":
+            if k in ("MISSION_REQUEST_INT", "MISSION_REQUEST") and 0 <= msg.seq < len(self.items):
+                self.sent = int(msg.seq)
+                mav.mission_item_int_send(target, 1, **self.items[msg.seq])
+                self._progress()
+            elif k == "MISSION_ACK":
+                if msg.type != ML.MAV_MISSION_ACCEPTED:
+                    name = ML.enums["MAV_MISSION_RESULT"][msg.type].name \
+                        if msg.type in ML.enums["MAV_MISSION_RESULT"] else str(msg.type)
+                    self._fail(f"upload refused ({name})")
+                    return
+                self.link.reply_time = t
+                self.state, self.sent = "list", -1
+                self._progress()
+                mav.mission_request_list_send(target, 1)
+        elif self.state == "list" and k == "MISSION_COUNT":
+            self.count = int(msg.count)
+            self.state = "items"
+            self._progress()
+            if self.count:
+                self._request_window()
+            else:
+                self._finish()
+        elif self.state == "items" and k == "MISSION_ITEM_INT" \
+                and 0 <= msg.seq < self.count and msg.seq not in self.got:
+            self.got[int(msg.seq)] = msg
+            self._progress()
+            if len(self.got) < self.count:
+                self._request_window()
+            else:
+                self.back = [self.got[q] for q in range(self.count)]
+                self._finish()
+
+    def _finish(self) -> None:
+        self.link.conn.mav.mission_ack_send(self.link.target, 1, ML.MAV_MISSION_ACCEPTED)
+        if len(self.back) != len(self.items):
+            self._fail(f"read back {len(self.back)} items, sent {len(self.items)}")
+            return
+        for a, b in zip(self.items, self.back, strict=True):
+            diff = _same(a, b)
+            if diff is not None and a["seq"] != 0:  # the vehicle rewrites home (item 0)
+                self._fail(f"item {a['seq']} read back differs ({diff})")
+                return
+        self.state = "ok"
+
+    def tick(self, now: float) -> None:
+        if now > self.step_deadline:
+            missing = min(set(range(self.count)) - set(self.got), default=0)
+            what = {"upload": "MISSION_REQUEST / MISSION_ACK", "list": "MISSION_COUNT",
+                    "items": f"MISSION_ITEM_INT {missing}"}[self.state]
+            self._fail(f"no {what} within {self.link.timeout:g} s")
+            return
+        if now < self.again:
+            return
+        self.again = now + self.every
+        mav, target = self.link.conn.mav, self.link.target
+        if self.state == "upload":
+            if self.sent < 0:
+                mav.mission_count_send(target, 1, len(self.items))
+            else:
+                mav.mission_item_int_send(target, 1, **self.items[self.sent])
+        elif self.state == "list":
+            mav.mission_request_list_send(target, 1)
+        elif self.state == "items":
+            self._request_window(again=True)
+
+
+def upload_verified_all(jobs: Sequence[tuple[Link, Sequence[dict[str, Any]]]],
+                        every: float = 0.5, window: int = READ_WINDOW) -> list[LinkError | None]:
+    """Upload each (link, items) and read it back, all vehicles at once; for each, None when
+    its mission was accepted and read back identical, else the LinkError. ``window``: item
+    requests of the read-back in flight at once (1: strictly one after another). Every
+    message read meanwhile is queued in its link's ``events``, in order."""
+    tr = [_Transfer(link, items, every, window) for link, items in jobs]
+    by_link = {id(x.link): x for x in tr}
+    links = {id(x.link): x.link for x in tr}
+    for lk in list(links.values()):
+        links.update({id(o): o for o in lk.others})
+    fds = [fd for fd in (getattr(lk.conn, "fd", None) for lk in links.values())
+           if isinstance(fd, int) and fd >= 0]
+    while not all(x.done for x in tr):
+        if fds:
+            try:
+                select.select(fds, [], [], 0.005)
+            except (OSError, ValueError):
+                time.sleep(0.001)
+        else:
+            time.sleep(0.001)
+        now = time.monotonic()
+        for key, lk in links.items():
+            new = lk.pump()
+            x = by_link.get(key)
+            if x is None or x.done:
+                continue
+            for t, msg in new:
+                x.on(t, msg)
+                if x.done:
+                    break
+            if not x.done:
+                x.tick(now)
+    return [x.error for x in tr]

@@ -105,6 +105,12 @@ def _ground(plan: Plan, options: mi.ExportOptions) -> object:
     return hit[1]
 
 
+def prepare(plan: Plan, options: mi.ExportOptions) -> None:
+    """Build the clearance check's ground model for ``plan``'s mission ahead of use."""
+    if options.dem is None and plan.mission.geo is not None and plan.mission.heights is not None:
+        _ground(plan, options)
+
+
 def _ground_violations(legs: list[cl.Leg], ground: object, frame: cl._Frame, margin: float,
                        step: float = 1.0) -> list[tuple[cl.Leg, float, str]]:
     """clearance._ground_violations with one ground look-up for all legs (it makes one per

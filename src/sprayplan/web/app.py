@@ -53,6 +53,7 @@ from ..validate import validate
 from . import exports
 from .jobs import Runner
 from .limits import BodyLimit, JsonDepthLimit, Limits
+from .live import router as live_router
 from .security import COOKIE, LOGIN_PATH, Guard, HostCheck, SecurityHeaders, Tokens
 from .store import ACTIVE, QUEUED, TERMINAL, JobRow, MissionRow, PlanRow, Store, finite_json
 
@@ -597,6 +598,7 @@ def create_app(
     _add_background_routes(api, store, lim)
     _add_fleet_route(api, store, lim)
     app.include_router(api)
+    app.include_router(live_router)
     _offline_docs(app)
 
     # the one-time login link (with an access token) ------------------------------------
