@@ -2,21 +2,22 @@
 campaign.
 
 1. Latency: the demo field (n = 163 trees, made geo-referenced), m = 4 drones under the
-   vehicle model, one drone crashing mid-flight; each re-plan's wall time from the decision
-   to the last verified upload (every drone in the air loitered, re-planned, uploaded, read
-   back, resumed).
+   vehicle model, flights with a crash, a lost link, a battery drop and operator "fail"s;
+   each re-plan's wall time from the decision to the last verified upload (the new
+   missions of every drone in the air uploaded at once and read back).
 2. Campaign: random scenarios of one or two faults (crash, lost link, battery drop,
    refused upload, operator "fail") on a smaller field, sped up; per scenario the emulator's
    physical truth is compared: trees never sprayed (and not reported unserved), trees
    sprayed twice, landings below the reserve (by the emulator's own battery), and the
    flight log through the simulator's history checker.
 
-    python benchmarks/live.py --scenarios 200 [--scale 50] [--trees 12] [--seed 0]
+    python benchmarks/live.py --scenarios 200 [--scale 30] [--trees 12] [--seed 0] [--jobs 2]
 """
 
 from __future__ import annotations
 
 import argparse
+import multiprocessing as mp
 import platform
 import socket
 import sys
@@ -24,6 +25,7 @@ import tempfile
 import threading
 import time
 from collections import Counter
+from concurrent.futures import ProcessPoolExecutor
 from pathlib import Path
 
 import numpy as np
@@ -98,22 +100,56 @@ def fly(plan: Plan, faults: list[Faults], scale: float, operator: list[tuple[flo
     return mc, recs, h
 
 
-def latency(scale: float) -> None:
+LATENCY_RUNS = [  # (faults per drone, operator commands): each forces re-plans in flight
+    ([Faults(), Faults(crash_at=120.0), Faults(), Faults()], []),
+    ([Faults(), Faults(), Faults(link_lost_at=150.0), Faults(battery_drop=(90.0, 35.0))], []),
+    ([Faults(), Faults(), Faults(), Faults()], [(100.0, "fail 1"), (250.0, "fail 4")]),
+]
+
+
+def latency(scale: float, runs: int) -> None:
     m = geo_demo(163, 4, 600.0)
     plan = solve(m, method="memetic", time_limit=5.0, seed=0).plan
     per = [len(r.sorties) for r in plan.routes]
     print(f"latency: n={m.n}, m={m.m}, sorties per drone {per}, planned makespan "
-          f"{plan.makespan:.0f} s, emulator x{scale:g}")
-    mc, recs, h = fly(plan, [Faults(), Faults(crash_at=120.0), Faults(), Faults()], scale, [])
-    rep = check_history(h, tol=1e-3)  # type: ignore[arg-type]
-    phys = Counter(x for r in recs for x, _, _ in r.sprays)
-    print("| re-plan | t (s) | trees left | drones | decision + uploads (s) |")
-    print("|---|---|---|---|---|")
-    for i, r in enumerate(mc.replans):
-        print(f"| {i + 1} | {r.t:.1f} | {r.remaining} | {len(r.plans)} | {r.latency:.3f} |")
-    print(f"sprayed {len(mc.sprays)}/{m.n}, physically twice "
-          f"{sum(1 for c in phys.values() if c > 1)}, never {m.n - len(phys)}, "
-          f"checker ok {rep.ok}")
+          f"{plan.makespan:.0f} s, emulator x{scale:g}, in-flight re-plan budget "
+          f"{FlyOptions().budget:g} s")
+    print("| run | faults | re-plan | t (s) | trees left | drones | uploads | "
+          "decision + uploads (s) |")
+    print("|---|---|---|---|---|---|---|---|")
+    lat: list[float] = []
+    for j, (faults, ops) in enumerate(LATENCY_RUNS[:runs]):
+        mc, recs, h = fly(plan, faults, scale, ops)
+        rep = check_history(h, tol=1e-3)  # type: ignore[arg-type]
+        phys = Counter(x for r in recs for x, _, _ in r.sprays)
+        name = describe(faults, ops)
+        uploads = Counter(round(e["t"], 6) for e in h.events  # type: ignore[attr-defined]
+                          if e["type"] == "upload" and "verified" in e["message"])
+        for i, r in enumerate(mc.replans):
+            print(f"| {j + 1} | {name} | {i + 1} | {r.t:.1f} | {r.remaining} | {len(r.plans)} "
+                  f"| {uploads.get(round(r.t, 6), 0)} | {r.latency:.3f} |")
+        lat += [r.latency for r in mc.replans]
+        print(f"run {j + 1}: sprayed {len(mc.sprays)}/{m.n}, physically twice "
+              f"{sum(1 for c in phys.values() if c > 1)}, never {m.n - len(phys)}, "
+              f"checker ok {rep.ok}", flush=True)
+    if lat:
+        print(f"latency over {len(lat)} re-plans: p50 {np.median(lat):.3f} s, max "
+              f"{max(lat):.3f} s, over 1 s: {sum(1 for x in lat if x > 1.0)}")
+
+
+def describe(faults: list[Faults], ops: list[tuple[float, str]]) -> str:
+    out = []
+    for k, f in enumerate(faults):
+        if f.crash_at is not None:
+            out.append(f"crash {k + 1}@{f.crash_at:.0f}")
+        if f.link_lost_at is not None:
+            out.append(f"link {k + 1}@{f.link_lost_at:.0f}")
+        if f.battery_drop is not None:
+            out.append(f"battery {k + 1}@{f.battery_drop[0]:.0f}")
+        if f.refuse_uploads:
+            out.append(f"refuse {k + 1}")
+    out += [f"operator {c.split()[-1]}@{t:.0f}" for t, c in ops]
+    return ", ".join(out)
 
 
 def scenario(rng: np.random.Generator, m: int, horizon: float
@@ -139,35 +175,59 @@ def scenario(rng: np.random.Generator, m: int, horizon: float
     return faults, ops, ", ".join(names)
 
 
-def campaign(n_scen: int, trees: int, scale: float, seed: int) -> None:
+_CAMPAIGN: dict[str, object] = {}  # the plan and scale, inherited by forked workers
+
+
+def _one(job: tuple[int, list[Faults], list[tuple[float, str]]]) -> dict[str, object]:
+    i, faults, ops = job
+    plan, scale = _CAMPAIGN["plan"], _CAMPAIGN["scale"]
+    m = plan.mission  # type: ignore[attr-defined]
+    mc, recs, h = fly(plan, faults, scale, ops, seed=i)  # type: ignore[arg-type]
+    phys = Counter(x for r in recs for x, _, _ in r.sprays)
+    unserved = set(h.unserved)  # type: ignore[attr-defined]
+    rep = check_history(h, tol=1e-3)  # type: ignore[arg-type]
+    return {"sprayed": len(phys), "unserved": len(unserved),
+            "never": len([x for x in range(m.n) if x not in phys and x not in unserved]),
+            "twice": len([x for x, c in phys.items() if c > 1]),
+            "breaches": sum(1 for r in recs for _, left in r.landings
+                            if left < m.drones[r.drone].reserve),
+            "check": "ok" if rep.ok else rep.violations[0][:60], "ok": rep.ok,
+            "latencies": list(mc.latencies)}
+
+
+def campaign(n_scen: int, trees: int, scale: float, seed: int, jobs: int) -> None:
     m = geo_demo(trees, 3, 250.0)
     plan = solve(m, method="memetic", time_limit=2.0, seed=0).plan
     rng = np.random.default_rng(seed)
-    totals = Counter()
-    lat: list[float] = []
-    t0 = time.perf_counter()
-    print(f"campaign: {n_scen} scenarios, n={m.n}, m={m.m}, emulator x{scale:g}, seed {seed}")
-    print("| # | faults | sprayed | unserved | never | twice | reserve breaches | check |")
-    print("|---|---|---|---|---|---|---|---|")
+    todo, names = [], []
     for i in range(n_scen):
         faults, ops, name = scenario(rng, m.m, plan.makespan)
-        mc, recs, h = fly(plan, faults, scale, ops, seed=i)
-        phys = Counter(x for r in recs for x, _, _ in r.sprays)
-        unserved = set(h.unserved)  # type: ignore[attr-defined]
-        never = [x for x in range(m.n) if x not in phys and x not in unserved]
-        twice = [x for x, c in phys.items() if c > 1]
-        breaches = sum(1 for r in recs for _, left in r.landings
-                       if left < m.drones[r.drone].reserve)
-        rep = check_history(h, tol=1e-3)  # type: ignore[arg-type]
-        totals["never"] += len(never)
-        totals["twice"] += len(twice)
-        totals["breaches"] += breaches
-        totals["unserved"] += len(unserved)
-        totals["check_failed"] += 0 if rep.ok else 1
-        lat += mc.latencies
-        print(f"| {i + 1} | {name} | {len(phys)} | {len(unserved)} | {len(never)} | "
-              f"{len(twice)} | {breaches} | {'ok' if rep.ok else rep.violations[0][:60]} |",
-              flush=True)
+        todo.append((i, faults, ops))
+        names.append(name)
+    _CAMPAIGN.update(plan=plan, scale=scale)
+    totals: Counter[str] = Counter()
+    lat: list[float] = []
+    t0 = time.perf_counter()
+    print(f"campaign: {n_scen} scenarios, n={m.n}, m={m.m}, emulator x{scale:g}, seed {seed}, "
+          f"{jobs} process(es)")
+    print("| # | faults | sprayed | unserved | never | twice | reserve breaches | check |")
+    print("|---|---|---|---|---|---|---|---|")
+    if jobs > 1:
+        pool = ProcessPoolExecutor(jobs, mp_context=mp.get_context("fork"))
+        results = pool.map(_one, todo)
+    else:
+        pool, results = None, map(_one, todo)
+    try:
+        for (i, _, _), name, r in zip(todo, names, results, strict=True):
+            for key in ("never", "twice", "breaches", "unserved"):
+                totals[key] += int(r[key])  # type: ignore[call-overload]
+            totals["check_failed"] += 0 if r["ok"] else 1
+            lat += r["latencies"]  # type: ignore[arg-type]
+            print(f"| {i + 1} | {name} | {r['sprayed']} | {r['unserved']} | {r['never']} | "
+                  f"{r['twice']} | {r['breaches']} | {r['check']} |", flush=True)
+    finally:
+        if pool is not None:
+            pool.shutdown()
     wall = time.perf_counter() - t0
     print(f"totals over {n_scen} scenarios: trees lost (never sprayed, not reported) "
           f"{totals['never']}, sprayed twice {totals['twice']}, reserve breaches "
@@ -184,13 +244,15 @@ def main() -> None:
     ap.add_argument("--scale", type=float, default=50.0)
     ap.add_argument("--latency-scale", type=float, default=10.0)
     ap.add_argument("--seed", type=int, default=0)
-    ap.add_argument("--skip-latency", action="store_true")
+    ap.add_argument("--latency-runs", type=int, default=len(LATENCY_RUNS),
+                    help="flights of the latency part (0: skip it)")
+    ap.add_argument("--jobs", type=int, default=1, help="campaign flights at once")
     a = ap.parse_args()
     print(f"machine: {platform.node()} {platform.machine()}, python {sys.version.split()[0]}")
-    if not a.skip_latency:
-        latency(a.latency_scale)
+    if a.latency_runs > 0:
+        latency(a.latency_scale, a.latency_runs)
     if a.scenarios > 0:
-        campaign(a.scenarios, a.trees, a.scale, a.seed)
+        campaign(a.scenarios, a.trees, a.scale, a.seed, a.jobs)
 
 
 if __name__ == "__main__":

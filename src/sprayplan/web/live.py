@@ -9,7 +9,8 @@ a feed is set; ``GET /api/live/events`` sends each complete line as one event na
 off. When the file is replaced (a new flight) a ``reset`` event comes first and the stream
 starts again from the new file's first line. The stream keeps following the file after an
 ``end`` line (another flight may follow) until the client goes away or the server stops;
-``?follow=false`` ends it at the end of the file or at its ``end`` line.
+``?follow=false`` ends it at the ``end`` line, or at the end of the file once nothing has
+been added to it for ``wait`` seconds (default 0).
 """
 
 from __future__ import annotations
@@ -62,6 +63,7 @@ def _event(ident: str, kind: str, data: str) -> str:
             responses={200: {"content": {"text/event-stream": {}}}, 404: {}})
 async def live_events(request: Request,
                       follow: Annotated[bool, Query()] = True,
+                      wait: Annotated[float, Query(ge=0, le=60)] = 0.0,
                       last_event_id: Annotated[str | None, Header()] = None) -> StreamingResponse:
     """Server-sent events: the live feed's lines, as they are written."""
     path = _feed(request)
@@ -107,7 +109,7 @@ async def live_events(request: Request,
                     if ended and not follow:
                         return
                     continue
-            if not follow:
+            if not follow and idle >= wait:
                 return
             if await request.is_disconnected() or stopping():
                 return
