@@ -219,4 +219,13 @@ def test_cli_flies_against_the_emulator(plan: Plan, tmp_path: Path,
     assert log["check"]["lost"] == [] and log["check"]["doubled"] == []
     assert sorted(s["target"] for s in log["sprays"]) == list(range(m.n))
     assert "12/12 sprayed" in out
+    # the live feed the map page follows: the mission first, the verdict last, positions,
+    # every tree sprayed once, the re-plan after the crash
+    feed = [json.loads(x) for x in (tmp_path / "live.jsonl").read_text().splitlines()]
+    assert feed[0]["type"] == "start" and feed[0]["drones"] == m.m and len(feed[0]["targets"]) == m.n
+    assert feed[-1]["type"] == "end" and feed[-1]["ok"] is True
+    kinds = Counter(e["type"] for e in feed)
+    assert kinds["position"] >= 3 * m.m and kinds["replan"] >= 1
+    assert sorted(e["target"] for e in feed if e["type"] == "spray") == list(range(m.n))
+    assert any(e["type"] == "event" and e["kind"] == "fail" and e["drone"] == 0 for e in feed)
 

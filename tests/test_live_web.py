@@ -15,11 +15,11 @@ import numpy as np
 import pytest
 
 pytest.importorskip("fastapi")
-from fastapi.testclient import TestClient  # noqa: E402
+from fastapi.testclient import TestClient
 
-from sprayplan.live.feed import FORMAT, LiveFeed  # noqa: E402
-from sprayplan.mission import Mission  # noqa: E402
-from sprayplan.web import create_app  # noqa: E402
+from sprayplan.live.feed import FORMAT, LiveFeed
+from sprayplan.mission import Mission
+from sprayplan.web import create_app
 
 
 @pytest.fixture(scope="module")
@@ -59,7 +59,8 @@ def _fly_feed(path: Path) -> LiveFeed:
     feed = LiveFeed(path, _mission(), every=0.0)
     feed.position(1.0, 0, np.array([1.0, 2.0, 3.0]), "air", 97)
     feed.write({"type": "spray", "t": 4.0, "drone": 0, "target": 0, "start": 2.0, "end": 4.0})
-    feed.write({"type": "event", "t": 5.0, "drone": 1, "message": "drone 2 out: crash"})
+    feed.write({"type": "event", "kind": "fail", "t": 5.0, "drone": 1,
+                "message": "drone 2 out: crash"})
     feed.write({"type": "replan", "t": 5.0, "unserved": [],
                 "plans": [{"drone": 0, "first": [1, 2], "sorties": []}]})
     return feed

@@ -135,6 +135,7 @@ class MissionControl:
         self.fp = np.asarray(m.flight_points, dtype=np.float64)
         self.tau = np.asarray(m.hold_time, dtype=np.float64)
         self.dose = fv.dose(m)
+        self.prepare()  # before the links open: no telemetry waits in their sockets meanwhile
         self.drones: list[_Drone] = []
         for k in range(m.m):
             if k not in addresses:
@@ -167,7 +168,7 @@ class MissionControl:
         self.log.append(entry)
         log.info("t=%.1f %s", t, message)
         if self.feed is not None:
-            self.feed.write({"type": "event", **entry})
+            self.feed.write({**entry, "type": "event", "kind": kind})
 
     def _seg(self, st: _Drone, kind: str, t0: float, t1: float, p0: np.ndarray, p1: np.ndarray,
              node0: int | None, node1: int | None, target: int | None = None,
@@ -580,7 +581,9 @@ class MissionControl:
                 b = st.battery - (done - st.leg_t0)
                 pct = st.link.t.battery
                 if pct is not None and math.isfinite(e):
-                    b = min(b, (pct + 1) / 100.0 * e - (done - t))
+                    # the report is whole percent, rounded down: plan on its lower bound (the
+                    # battery check, on the upper one, then never calls this plan short)
+                    b = min(b, pct / 100.0 * e - (done - t))
                 tank = st.tank - float(sum(self.dose[x] for x in fresh))
                 node = kept[-1] + 1
                 keep[st.k] = (kept, i)
@@ -777,7 +780,6 @@ class MissionControl:
 
     def run(self) -> History:
         """Fly until every drone left is on the ground with nothing more to fly."""
-        self.prepare()
         self.ready()
         if self._pending:
             self.replan("; ".join(self._pending))

@@ -9,7 +9,8 @@ Lines (``type``):
 - ``position``: a drone's position (ENU), phase and battery percent, at most every
   ``every`` wall seconds per drone;
 - ``spray``: a tree sprayed (target index, drone, start and end);
-- ``event``: an entry of the flight log (decisions with their reasons, uploads, re-plans);
+- ``event``: an entry of the flight log (``kind``: launch, upload, fail, battery, home,
+  landed, replan, ...; ``message``: what was decided and why);
 - ``replan``: a re-plan's new sorties per drone (``first``: the rest of the sortie it is on)
   and the trees no drone can reach (``unserved``);
 - ``end``: the flight is over (coverage and the history checker's verdict); the last line.

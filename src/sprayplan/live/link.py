@@ -150,19 +150,30 @@ class Link:
     def pump(self, wait: float = 0.0) -> list[tuple[float, Any]]:
         """Read every message waiting (up to ``wait`` wall seconds for the first); each is
         applied to the telemetry and queued in ``events``. Returns the new ones."""
-        out: list[tuple[float, Any]] = []
+        batch: list[Any] = []
         msg = self.conn.recv_match(blocking=wait > 0, timeout=wait if wait > 0 else None)
         while msg is not None:
             if msg.get_type() != "BAD_DATA":
-                src = msg.get_srcSystem()
-                if self.sysid is None and msg.get_type() == "HEARTBEAT" \
-                        and msg.type != ML.MAV_TYPE_GCS:
-                    self.sysid = src
-                if self.sysid is None or src == self.sysid:
-                    t = self._stamp(msg)
-                    self._update(t, msg)
-                    out.append((t, msg))
+                batch.append(msg)
             msg = self.conn.recv_match(blocking=False)
+        if self._offset is None:
+            # the clock offset from the freshest of the messages first read (a backlog that
+            # waited in the socket would put every later time behind the vehicle's)
+            boot = [float(m.time_boot_ms) / 1000.0 for m in batch
+                    if getattr(m, "time_boot_ms", None) is not None
+                    and (self.sysid is None or m.get_srcSystem() == self.sysid)]
+            if boot:
+                self._offset = max(boot) - self.clock.now()
+        out: list[tuple[float, Any]] = []
+        for msg in batch:
+            src = msg.get_srcSystem()
+            if self.sysid is None and msg.get_type() == "HEARTBEAT" \
+                    and msg.type != ML.MAV_TYPE_GCS:
+                self.sysid = src
+            if self.sysid is None or src == self.sysid:
+                t = self._stamp(msg)
+                self._update(t, msg)
+                out.append((t, msg))
         self.events.extend(out)
         return out
 
