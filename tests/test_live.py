@@ -102,6 +102,20 @@ def _assert_every_tree_once(plan: Plan, mc: MissionControl, vs: list[VehicleReco
     for v in vs:  # no landing below the reserve, by the emulator's own battery
         for _, left in v.landings:
             assert left >= plan.mission.drones[v.drone].reserve
+    _assert_uploads_keep_the_active_item(vs)
+
+
+def _assert_uploads_keep_the_active_item(vs: list[VehicleRecord]) -> int:
+    """A mission accepted in the air changed no item up to the one the vehicle was flying
+    (so it only replaced what comes after: as if uploaded between items); returns how many
+    were accepted in the air."""
+    airborne = 0
+    for v in vs:
+        for t, air, cur, first in v.uploads:
+            if air:
+                airborne += 1
+                assert first is None or first > cur, (v.drone, t, cur, first)
+    return airborne
 
 
 def test_no_fault_flies_the_plan_as_planned(plan: Plan) -> None:
@@ -124,6 +138,7 @@ def test_refused_readback_then_crash_two_failures(plan: Plan) -> None:
     kinds = [e["type"] for e in h.events]  # type: ignore[attr-defined]
     assert kinds.count("replan") >= 2
     _assert_every_tree_once(plan, mc, vs, h)
+    assert _assert_uploads_keep_the_active_item(vs) >= 1  # drone 3 took over in the air
 
 
 def test_two_failures_lost_link_and_operator_leave_one_drone(plan: Plan) -> None:
@@ -229,3 +244,24 @@ def test_cli_flies_against_the_emulator(plan: Plan, tmp_path: Path,
     assert sorted(e["target"] for e in feed if e["type"] == "spray") == list(range(m.n))
     assert any(e["type"] == "event" and e["kind"] == "fail" and e["drone"] == 0 for e in feed)
 
+
+
+def test_an_upload_rewriting_the_active_item_is_caught() -> None:
+    from types import SimpleNamespace
+
+    from sprayplan.live.emulator import _first_change
+
+    def item(z: float) -> SimpleNamespace:
+        return SimpleNamespace(frame=3, command=16, param1=0.0, param2=0.0, param3=0.0,
+                               param4=0.0, x=1, y=2, z=z)
+
+    old = [item(0.0), item(5.0), item(6.0), item(7.0)]
+    assert _first_change(old, [item(99.0), *old[1:]]) is None  # home is the vehicle's
+    assert _first_change(old, [*old[:3], item(8.0)]) == 3
+    assert _first_change(old, [*old, item(9.0)]) == 4
+    assert _first_change(old, old[:2]) == 2
+    ok = VehicleRecord(0, [], [], True, [(1.0, True, 2, 3), (2.0, False, 0, 1)])
+    assert _assert_uploads_keep_the_active_item([ok]) == 1
+    with pytest.raises(AssertionError):
+        _assert_uploads_keep_the_active_item([VehicleRecord(0, [], [], True,
+                                                            [(1.0, True, 3, 3)])])

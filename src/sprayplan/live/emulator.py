@@ -32,7 +32,9 @@ returns home, as ArduPilot's GCS failsafe FS_GCS_ENABLE=1 does, sprayer off), a 
 uploads (MISSION_ACK with MAV_MISSION_DENIED).
 
 The emulator also keeps the physical truth, ``sprays``: every hold completed at a spray
-point with the sprayer on, so tests can compare it with what the ground station believed.
+point with the sprayer on, so tests can compare it with what the ground station believed,
+and ``uploads``: for each mission accepted, whether it was in the air, the item it was
+flying and the first item the new mission changed.
 """
 
 from __future__ import annotations
@@ -88,6 +90,17 @@ class _Upload:
     items: list[Any] = field(default_factory=list)
 
 
+def _first_change(old: list[Any], new: list[Any]) -> int | None:
+    """The first sequence number (home, item 0, left out) where two missions differ, or
+    None when they are the same."""
+    fields = ("frame", "command", "param1", "param2", "param3", "param4", "x", "y", "z")
+    for s in range(1, max(len(old), len(new))):
+        if s >= len(old) or s >= len(new) \
+                or any(getattr(old[s], f) != getattr(new[s], f) for f in fields):
+            return s
+    return None
+
+
 class EmulatedVehicle:
     """One emulated copter; drone ``drone`` of ``mission`` (system id drone + 1)."""
 
@@ -121,6 +134,8 @@ class EmulatedVehicle:
         self.upload: _Upload | None = None
         self.sprays: list[tuple[int, float, float]] = []  # (target, t0, t1) sprayed for real
         self.landings: list[tuple[float, float]] = []  # (time, battery seconds left)
+        # each mission accepted: (time, in the air, current item, first item it changed)
+        self.uploads: list[tuple[float, bool, int, int | None]] = []
         self.armed_ever = False
         self._drop_done = False
         self._last_command: tuple[int, float, float] | None = None
@@ -444,6 +459,8 @@ class EmulatedVehicle:
             if len(up.items) < up.count:
                 self._send("mission_request_int_send", 255, 0, len(up.items))
             else:
+                self.uploads.append((t, not self.landed, self.cur,
+                                     _first_change(self.items, up.items)))
                 self.items = up.items
                 self.upload = None
                 self.cur = 0 if self.landed else self.cur
@@ -606,6 +623,7 @@ class VehicleRecord:
     sprays: list[tuple[int, float, float]]  # (target, t0, t1)
     landings: list[tuple[float, float]]  # (time, battery seconds left)
     armed_ever: bool
+    uploads: list[tuple[float, bool, int, int | None]] = field(default_factory=list)
 
 
 def _serve(mission: Mission, ports: list[int], faults: list[Faults], scale: float,
@@ -616,7 +634,8 @@ def _serve(mission: Mission, ports: list[int], faults: list[Faults], scale: floa
     fleet = EmulatorFleet(vehicles, clock, period)
     fleet._stop = stop
     fleet._run()
-    out.send([VehicleRecord(v.k, v.sprays, v.landings, v.armed_ever) for v in vehicles])
+    out.send([VehicleRecord(v.k, v.sprays, v.landings, v.armed_ever, v.uploads)
+              for v in vehicles])
     out.close()
     for v in vehicles:
         v.close()
