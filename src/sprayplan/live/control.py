@@ -13,11 +13,14 @@ simulator's ``Segment``), and takes decisions, each logged with its reason:
   operator's ``fail k`` → the drone's unsprayed trees go to the others (re-plan);
 - **battery**: a drone whose measured battery is below what the rest of its sortie needs
   under the motion model plus its reserve is sent home (RTL) and the plan is redone;
-- **re-plan** (sim/replan.py, open starts from the drones' live positions): the drones in
-  the air finish any spray in progress, are put in LOITER, and each gets an open sortie
-  from where it hovers (clearance-checked; if no safe version exists it goes home), uploaded
-  and verified while it loiters, then resumed. Drones at the base get their new sorties at
-  their next launch.
+- **re-plan** (sim/replan.py, open starts): a drone in the air keeps its mission up to a
+  take-over tree whose spray ends at least ``COMMIT_WALL`` wall seconds ahead; its new
+  mission is the exporter's sortie over the trees it keeps and its new ones
+  (clearance-checked), so it repeats every item up to that tree's sprayer-off item exactly
+  and only replaces what comes after. The new missions of all drones in the air are
+  uploaded and read back at once (link.upload_verified_all) while they fly the items the
+  two missions share; a drone whose vehicle had already gone past them is sent home. Drones
+  at the base get their new sorties at their next launch.
 
 Ground truth: a tree counts as sprayed when the vehicle reported its hold waypoint reached
 with the sprayer output on (SERVO_OUTPUT_RAW, or the DO_SPRAYER pattern when no servo is
@@ -110,6 +113,7 @@ class _Drone:
     pwm: list[int] = field(default_factory=list)  # servo outputs, as of the message handled
     lla: tuple[float, float, float] | None = None  # position, as of the message handled
     relative_alt: float | None = None
+    pct: int | None = None  # battery percent, as of the message handled
 
 
 class MissionControl:
@@ -219,6 +223,8 @@ class MissionControl:
                 self.feed.position(t, st.k, self._position(st), st.phase, st.link.t.battery)
         elif kind == "SERVO_OUTPUT_RAW":
             st.pwm = [int(getattr(msg, f"servo{i}_raw")) for i in range(1, 17)]
+        elif kind in ("BATTERY_STATUS", "SYS_STATUS") and msg.battery_remaining >= 0:
+            st.pct = int(msg.battery_remaining)
         if t < st.since and kind != "GLOBAL_POSITION_INT" and kind != "SERVO_OUTPUT_RAW":
             return  # queued before its last start: already acted on, or stale
         if kind == "MISSION_ITEM_REACHED" and up is not None and st.phase == "air":
@@ -293,7 +299,7 @@ class MissionControl:
                   rtl=st.phase == "home" and st.node is None)
         st.phase, st.node, st.point, st.leg_t0 = "ground", 0, self.fp[0].copy(), t
         st.landed_at, st.swapped, st.upload = t, False, None
-        pct = st.link.t.battery
+        pct = st.pct
         d = self.mission.drones[st.k]
         left = (pct / 100.0 * fv.endurance(d)) if pct is not None else math.nan
         msg = f"drone {st.k + 1} landed at the base, battery {pct}%"
@@ -357,7 +363,7 @@ class MissionControl:
         return need
 
     def _check_battery(self, st: _Drone, t: float) -> None:
-        pct = st.link.t.battery
+        pct = st.pct
         d = self.mission.drones[st.k]
         e = fv.endurance(d)
         if pct is None or not math.isfinite(e) or st.phase != "air" or self._draining:
@@ -581,9 +587,10 @@ class MissionControl:
                 b = st.battery - (done - st.leg_t0)
                 pct = st.link.t.battery
                 if pct is not None and math.isfinite(e):
-                    # the report is whole percent, rounded down: plan on its lower bound (the
-                    # battery check, on the upper one, then never calls this plan short)
-                    b = min(b, pct / 100.0 * e - (done - t))
+                    # the report is whole percent, rounded down, and as old as it is: plan
+                    # on its lower bound (the battery check, on the upper one, then never
+                    # calls this plan short)
+                    b = min(b, pct / 100.0 * e - (done - st.link.t.battery_at))
                 tank = st.tank - float(sum(self.dose[x] for x in fresh))
                 node = kept[-1] + 1
                 keep[st.k] = (kept, i)

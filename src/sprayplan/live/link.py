@@ -45,6 +45,7 @@ class Telemetry:
     alt: float | None = None  # AMSL, metres
     relative_alt: float | None = None
     battery: int | None = None  # percent
+    battery_at: float = 0.0  # vehicle time of that report
     ekf_flags: int | None = None
     gps_fix: int | None = None
     home: tuple[float, float, float] | None = None
@@ -133,7 +134,7 @@ class Link:
             tel.alt, tel.relative_alt = msg.alt / 1000.0, msg.relative_alt / 1000.0
         elif k == "BATTERY_STATUS" or k == "SYS_STATUS":
             if msg.battery_remaining >= 0:
-                tel.battery = int(msg.battery_remaining)
+                tel.battery, tel.battery_at = int(msg.battery_remaining), t
         elif k == "EKF_STATUS_REPORT":
             tel.ekf_flags = int(msg.flags)
         elif k == "GPS_RAW_INT":
