@@ -265,3 +265,35 @@ def test_an_upload_rewriting_the_active_item_is_caught() -> None:
     with pytest.raises(AssertionError):
         _assert_uploads_keep_the_active_item([VehicleRecord(0, [], [], True,
                                                             [(1.0, True, 3, 3)])])
+
+
+def test_a_replanned_mission_failing_the_clearance_check_is_never_uploaded(
+        plan: Plan, monkeypatch: pytest.MonkeyPatch) -> None:
+    """The re-planned missions go through the exporter's clearance check: here every one of
+    them fails it (for a drone in the air the crowns are taken as 50 m wide, which no leg
+    clears), so none is uploaded in the air; the drones finish their sorties as uploaded and
+    what they leave is flown from the base."""
+    from sprayplan.live import control
+
+    real = control.base_sortie
+
+    def strict(mission: Mission, drone: int, targets: list[int], options: ExportOptions):
+        airborne = mc_box and mc_box[0].drones[drone].phase == "air"
+        if airborne:
+            options = ExportOptions(crown_radius=50.0, crown_margin=options.crown_margin)
+        return real(mission, drone, targets, options)
+
+    mc_box: list[MissionControl] = []
+    monkeypatch.setattr(control, "base_sortie", strict)
+    real_init = MissionControl.__init__
+
+    def init(self: MissionControl, *a: object, **k: object) -> None:
+        real_init(self, *a, **k)  # type: ignore[arg-type]
+        mc_box.append(self)
+
+    monkeypatch.setattr(MissionControl, "__init__", init)
+    mc, vs, h = _fly(plan, [Faults(), Faults(crash_at=45.0), Faults()])
+    msgs = [e["message"] for e in h.events if e["type"] == "clearance"]  # type: ignore[attr-defined]
+    assert msgs and all("unsafe to fly, not uploaded" in s for s in msgs)
+    assert not any(air for v in vs for _, air, _, _ in v.uploads)
+    _assert_every_tree_once(plan, mc, vs, h)

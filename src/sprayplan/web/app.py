@@ -598,7 +598,7 @@ def create_app(
     _add_background_routes(api, store, lim)
     _add_fleet_route(api, store, lim)
     app.include_router(api)
-    app.include_router(live_router)
+    app.include_router(live_router, responses=_errors(400, 401, 403, 404, 422))
     _offline_docs(app)
 
     # the one-time login link (with an access token) ------------------------------------

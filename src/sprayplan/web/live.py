@@ -60,7 +60,7 @@ def _event(ident: str, kind: str, data: str) -> str:
 
 
 @router.get("/events", response_class=StreamingResponse,
-            responses={200: {"content": {"text/event-stream": {}}}, 404: {}})
+            responses={200: {"content": {"text/event-stream": {}}}})
 async def live_events(request: Request,
                       follow: Annotated[bool, Query()] = True,
                       wait: Annotated[float, Query(ge=0, le=60)] = 0.0,
