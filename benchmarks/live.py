@@ -8,8 +8,9 @@ campaign.
 2. Campaign: random scenarios of one or two faults (crash, lost link, battery drop,
    refused upload, operator "fail") on a smaller field, sped up; per scenario the emulator's
    physical truth is compared: trees never sprayed (and not reported unserved), trees
-   sprayed twice, landings below the reserve (by the emulator's own battery), and the
-   flight log through the simulator's history checker.
+   sprayed twice, landings below the reserve (by the emulator's own battery; "unavoidable"
+   when even an RTL at the moment of the battery drop lands below it), and the flight log
+   through the simulator's history checker.
 
     python benchmarks/live.py --scenarios 200 [--scale 30] [--trees 12] [--seed 0] [--jobs 2]
 """
@@ -175,6 +176,16 @@ def scenario(rng: np.random.Generator, m: int, horizon: float
     return faults, ops, ", ".join(names)
 
 
+def _unavoidable(r: object, reserve: float) -> bool:
+    """True when the vehicle's first landing after its battery drop is below the reserve
+    and even an RTL at the very moment of the drop would have landed below it."""
+    drop = r.after_drop  # type: ignore[attr-defined]
+    if drop is None:
+        return False
+    after = [left for t, left in r.landings if t >= drop[0]]  # type: ignore[attr-defined]
+    return bool(after) and after[0] < reserve and drop[1] < reserve
+
+
 _CAMPAIGN: dict[str, object] = {}  # the plan and scale, inherited by forked workers
 
 
@@ -191,6 +202,7 @@ def _one(job: tuple[int, list[Faults], list[tuple[float, str]]]) -> dict[str, ob
             "twice": len([x for x, c in phys.items() if c > 1]),
             "breaches": sum(1 for r in recs for _, left in r.landings
                             if left < m.drones[r.drone].reserve),
+            "unavoidable": sum(1 for r in recs if _unavoidable(r, m.drones[r.drone].reserve)),
             "check": "ok" if rep.ok else rep.violations[0][:60], "ok": rep.ok,
             "latencies": list(mc.latencies)}
 
@@ -210,7 +222,8 @@ def campaign(n_scen: int, trees: int, scale: float, seed: int, jobs: int) -> Non
     t0 = time.perf_counter()
     print(f"campaign: {n_scen} scenarios, n={m.n}, m={m.m}, emulator x{scale:g}, seed {seed}, "
           f"{jobs} process(es)")
-    print("| # | faults | sprayed | unserved | never | twice | reserve breaches | check |")
+    print("| # | faults | sprayed | unserved | never | twice | reserve breaches (unavoidable) "
+          "| check |")
     print("|---|---|---|---|---|---|---|---|")
     if jobs > 1:
         pool = ProcessPoolExecutor(jobs, mp_context=mp.get_context("fork"))
@@ -219,19 +232,21 @@ def campaign(n_scen: int, trees: int, scale: float, seed: int, jobs: int) -> Non
         pool, results = None, map(_one, todo)
     try:
         for (i, _, _), name, r in zip(todo, names, results, strict=True):
-            for key in ("never", "twice", "breaches", "unserved"):
+            for key in ("never", "twice", "breaches", "unavoidable", "unserved"):
                 totals[key] += int(r[key])  # type: ignore[call-overload]
             totals["check_failed"] += 0 if r["ok"] else 1
             lat += r["latencies"]  # type: ignore[arg-type]
             print(f"| {i + 1} | {name} | {r['sprayed']} | {r['unserved']} | {r['never']} | "
-                  f"{r['twice']} | {r['breaches']} | {r['check']} |", flush=True)
+                  f"{r['twice']} | {r['breaches']} ({r['unavoidable']}) | {r['check']} |",
+                  flush=True)
     finally:
         if pool is not None:
             pool.shutdown()
     wall = time.perf_counter() - t0
     print(f"totals over {n_scen} scenarios: trees lost (never sprayed, not reported) "
           f"{totals['never']}, sprayed twice {totals['twice']}, reserve breaches "
-          f"{totals['breaches']}, unserved (reported) {totals['unserved']}, checker failures "
+          f"{totals['breaches']} (unavoidable: even an RTL at the battery drop lands below "
+          f"the reserve: {totals['unavoidable']}), unserved (reported) {totals['unserved']}, checker failures "
           f"{totals['check_failed']}; re-plans {len(lat)}, decision + uploads p50 "
           f"{np.median(lat) if lat else 0:.3f} s, max {max(lat, default=0):.3f} s; "
           f"wall {wall:.0f} s")

@@ -416,17 +416,22 @@ class MissionControl:
     def _upload(self, st: _Drone, up: Upload, t: float) -> bool:
         return self._upload_all([(st, up)], t)[0]
 
-    def _upload_all(self, jobs: list[tuple[_Drone, Upload]], t: float) -> list[bool]:
+    def _upload_all(self, jobs: list[tuple[_Drone, Upload]], t: float, *,
+                    retries: int | None = None, timeout: float | None = None) -> list[bool]:
         """Upload and verify each drone's mission, all vehicles at once, up to ``retries``
-        attempts each; True where the vehicle holds exactly that mission."""
+        attempts each (default the options'), each protocol step waiting up to ``timeout``
+        wall seconds (default the link's); True where the vehicle holds exactly that
+        mission."""
         ok = [False] * len(jobs)
         todo = list(range(len(jobs)))
-        for attempt in range(1, self.opt.retries + 1):
+        tries = self.opt.retries if retries is None else retries
+        for attempt in range(1, tries + 1):
             if not todo:
                 break
             for j in todo:
                 jobs[j][0].uploads += 1
-            errors = upload_verified_all([(jobs[j][0].link, jobs[j][1].items) for j in todo])
+            errors = upload_verified_all([(jobs[j][0].link, jobs[j][1].items) for j in todo],
+                                         timeout=timeout)
             left = []
             for j, e in zip(todo, errors, strict=True):
                 st, up = jobs[j]
@@ -436,7 +441,7 @@ class MissionControl:
                               f"uploaded and verified ({len(up.targets)} trees)")
                 else:
                     left.append(j)
-                    self.note(t, "upload", st.k, f"{e} (attempt {attempt}/{self.opt.retries}); "
+                    self.note(t, "upload", st.k, f"{e} (attempt {attempt}/{tries}); "
                               "not armed")
             todo = left
         return ok
@@ -638,7 +643,10 @@ class MissionControl:
                 ok = False
                 continue
             jobs.append((st, up, old, end))
-        verified_all = self._upload_all([(st, up) for st, up, _, _ in jobs], t)
+        # in flight one attempt, each step at most twice the commit time: beyond it the
+        # take-over point is gone, and a vehicle that slow is treated as lost
+        verified_all = self._upload_all([(st, up) for st, up, _, _ in jobs], t, retries=1,
+                                        timeout=2.0 * COMMIT_WALL)
         for (st, up, old, end), verified in zip(jobs, verified_all, strict=True):
             if not verified:
                 self.fail(st.k, "its new mission could not be uploaded and verified")

@@ -136,6 +136,8 @@ class EmulatedVehicle:
         self.landings: list[tuple[float, float]] = []  # (time, battery seconds left)
         # each mission accepted: (time, in the air, current item, first item it changed)
         self.uploads: list[tuple[float, bool, int, int | None]] = []
+        # battery seconds an RTL straight after the battery drop would land with
+        self.after_drop: tuple[float, float] | None = None  # (drop time, seconds)
         self.armed_ever = False
         self._drop_done = False
         self._last_command: tuple[int, float, float] | None = None
@@ -534,6 +536,9 @@ class EmulatedVehicle:
             self._drop_done = True
             if math.isfinite(self.endurance):
                 self.battery -= f.battery_drop[1] / 100.0 * self.endurance
+            if not self.landed:  # what an RTL at once would leave on landing
+                self.after_drop = (f.battery_drop[0], self.battery
+                                   - fv.rtl_time(self.mission, self.k, self.pos))
             self._text(f.battery_drop[0], ML.MAV_SEVERITY_WARNING, "Battery cell failure")
         if f.crash_at is not None and not self.crashed and t >= f.crash_at:
             self._advance_to(f.crash_at)
@@ -624,6 +629,7 @@ class VehicleRecord:
     landings: list[tuple[float, float]]  # (time, battery seconds left)
     armed_ever: bool
     uploads: list[tuple[float, bool, int, int | None]] = field(default_factory=list)
+    after_drop: tuple[float, float] | None = None  # (drop time, left by an RTL at the drop)
 
 
 def _serve(mission: Mission, ports: list[int], faults: list[Faults], scale: float,
@@ -634,7 +640,7 @@ def _serve(mission: Mission, ports: list[int], faults: list[Faults], scale: floa
     fleet = EmulatorFleet(vehicles, clock, period)
     fleet._stop = stop
     fleet._run()
-    out.send([VehicleRecord(v.k, v.sprays, v.landings, v.armed_ever, v.uploads)
+    out.send([VehicleRecord(v.k, v.sprays, v.landings, v.armed_ever, v.uploads, v.after_drop)
               for v in vehicles])
     out.close()
     for v in vehicles:

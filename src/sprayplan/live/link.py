@@ -255,8 +255,9 @@ class _Transfer:
     the final MISSION_ACK and the comparison. Lost datagrams are resent every ``every`` s."""
 
     def __init__(self, link: Link, items: Sequence[dict[str, Any]], every: float,
-                 window: int) -> None:
+                 window: int, timeout: float | None = None) -> None:
         self.link, self.items, self.every, self.window = link, items, every, max(1, window)
+        self.timeout = link.timeout if timeout is None else timeout
         self.state = "upload"
         self.sent = -1  # the last item sent (upload), or requested (read-back)
         self.got: dict[int, Any] = {}  # items read back, by seq
@@ -264,7 +265,7 @@ class _Transfer:
         self.back: list[Any] = []
         self.count = 0
         self.error: LinkError | None = None
-        self.step_deadline = time.monotonic() + link.timeout
+        self.step_deadline = time.monotonic() + self.timeout
         self.again = time.monotonic() + every
         link.pump()
         link.conn.mav.mission_count_send(link.target, 1, len(items))
@@ -277,7 +278,7 @@ class _Transfer:
         self.state, self.error = "failed", LinkError(f"drone {self.link.drone + 1}: {why}")
 
     def _progress(self) -> None:
-        self.step_deadline = time.monotonic() + self.link.timeout
+        self.step_deadline = time.monotonic() + self.timeout
         self.again = time.monotonic() + self.every
 
     def _request_window(self, again: bool = False) -> None:
@@ -350,7 +351,7 @@ class _Transfer:
             missing = min(set(range(self.count)) - set(self.got), default=0)
             what = {"upload": "MISSION_REQUEST / MISSION_ACK", "list": "MISSION_COUNT",
                     "items": f"MISSION_ITEM_INT {missing}"}[self.state]
-            self._fail(f"no {what} within {self.link.timeout:g} s")
+            self._fail(f"no {what} within {self.timeout:g} s")
             return
         if now < self.again:
             return
@@ -368,12 +369,14 @@ class _Transfer:
 
 
 def upload_verified_all(jobs: Sequence[tuple[Link, Sequence[dict[str, Any]]]],
-                        every: float = 0.5, window: int = READ_WINDOW) -> list[LinkError | None]:
+                        every: float = 0.5, window: int = READ_WINDOW,
+                        timeout: float | None = None) -> list[LinkError | None]:
     """Upload each (link, items) and read it back, all vehicles at once; for each, None when
     its mission was accepted and read back identical, else the LinkError. ``window``: item
-    requests of the read-back in flight at once (1: strictly one after another). Every
-    message read meanwhile is queued in its link's ``events``, in order."""
-    tr = [_Transfer(link, items, every, window) for link, items in jobs]
+    requests of the read-back in flight at once (1: strictly one after another).
+    ``timeout``: wall seconds each step may wait (default: each link's). Every message read
+    meanwhile is queued in its link's ``events``, in order."""
+    tr = [_Transfer(link, items, every, window, timeout) for link, items in jobs]
     by_link = {id(x.link): x for x in tr}
     links = {id(x.link): x.link for x in tr}
     for lk in list(links.values()):
