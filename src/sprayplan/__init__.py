@@ -4,12 +4,13 @@ from __future__ import annotations
 
 __version__ = "0.1.0"
 
-from . import io
+from . import io, report
 from .bounds import lower_bound
 from .demo import demo_field, demo_mission
 from .errors import InfeasibleError, InputError, PlanValidationError, SprayplanError
 from .fleet import Drone
 from .mission import Mission
+from .options import MissionOptions
 from .plan import Metrics, Plan, Route, Visit
 from .solvers import (
     DEFAULT_METHOD,
@@ -35,6 +36,7 @@ __all__ = [
     "MaxRuntime",
     "Metrics",
     "Mission",
+    "MissionOptions",
     "NoImprovement",
     "Plan",
     "PlanValidationError",
@@ -49,6 +51,7 @@ __all__ = [
     "demo_mission",
     "io",
     "lower_bound",
+    "report",
     "solve",
     "validate",
 ]
