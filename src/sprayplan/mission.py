@@ -30,6 +30,7 @@ from .fleet import Drone
 from .geo import GeoRef
 from .heights import HeightModel, LegGeometry
 
+DENSE_MAX = 3000  # targets; larger fields never build an n x n matrix unless asked to
 T = TypeVar("T")
 
 
@@ -346,6 +347,32 @@ class Mission:
         out[a == b] = 0.0
         return out
 
+    def leg_times(self, drone: int, i: np.ndarray, j: np.ndarray) -> np.ndarray:
+        """``time_matrix(drone)[i, j]`` for node pairs: read from the matrix on fields of at
+        most ``DENSE_MAX`` targets (or when it is built), computed for the pairs alone on
+        larger ones, so no n x n matrix is built for them."""
+        i = np.asarray(i, dtype=np.int64)
+        j = np.asarray(j, dtype=np.int64)
+        key = self.drones[drone].motion_key
+        if self.n <= DENSE_MAX or ("time", key) in self._cache:
+            return self.time_matrix(drone)[i, j]
+        if ("base legs", key) not in self._cache:  # every leg from and to the base, once
+            idx = np.arange(self.n + 1)
+            zero = np.zeros_like(idx)
+            self._cache[("base legs", key)] = _readonly(np.stack(
+                [self.leg_time(drone, zero, idx), self.leg_time(drone, idx, zero)]))
+        out0, in0 = self._cache[("base legs", key)]
+        i, j = np.broadcast_arrays(i, j)
+        out = np.empty(i.shape)
+        home = j == 0
+        start = (i == 0) & ~home
+        inner = ~(home | start)
+        out[home] = in0[i[home]]
+        out[start] = out0[j[start]]
+        if np.any(inner):
+            out[inner] = self.leg_time(drone, i[inner], j[inner])
+        return out
+
     def time_matrix(self, drone: int = 0) -> np.ndarray:
         """Flight time in seconds between nodes (0 = base), shape (n + 1, n + 1), no spray time."""
         return self._cached(("time", self.drones[drone].motion_key),
@@ -422,8 +449,9 @@ class Mission:
 
     def round_trip_time(self, drone: int = 0) -> np.ndarray:
         """Working time of a sortie to each single target and back, shape (n,)."""
-        t = self.time_matrix(drone)
-        return t[0, 1:] + t[1:, 0] + self.hold_time
+        idx = np.arange(1, self.n + 1)
+        zero = np.zeros_like(idx)
+        return self.leg_times(drone, zero, idx) + self.leg_times(drone, idx, zero) + self.hold_time
 
     def round_trip_floor(self, drone: int = 0) -> np.ndarray:
         """A lower bound on the working time of any sortie of ``drone`` that visits each
