@@ -13,11 +13,14 @@ simulator's ``Segment``), and takes decisions, each logged with its reason:
   operator's ``fail k`` → the drone's unsprayed trees go to the others (re-plan);
 - **battery**: a drone whose measured battery is below what the rest of its sortie needs
   under the motion model plus its reserve is sent home (RTL) and the plan is redone;
-- **re-plan** (sim/replan.py, open starts from the drones' live positions): the drones in
-  the air finish any spray in progress, are put in LOITER, and each gets an open sortie
-  from where it hovers (clearance-checked; if no safe version exists it goes home), uploaded
-  and verified while it loiters, then resumed. Drones at the base get their new sorties at
-  their next launch.
+- **re-plan** (sim/replan.py, open starts): a drone in the air keeps its mission up to a
+  take-over tree whose spray ends at least ``COMMIT_WALL`` wall seconds ahead; its new
+  mission is the exporter's sortie over the trees it keeps and its new ones
+  (clearance-checked), so it repeats every item up to that tree's sprayer-off item exactly
+  and only replaces what comes after. The new missions of all drones in the air are
+  uploaded and read back at once (link.upload_verified_all) while they fly the items the
+  two missions share; a drone whose vehicle had already gone past them is sent home. Drones
+  at the base get their new sorties at their next launch.
 
 Ground truth: a tree counts as sprayed when the vehicle reported its hold waypoint reached
 with the sprayer output on (SERVO_OUTPUT_RAW, or the DO_SPRAYER pattern when no servo is
@@ -47,11 +50,13 @@ from ..sim.replan import Start, replan
 from ._mav import ML
 from .clock import ScaledClock
 from .emulator import COPTER_MODES
-from .link import Link, LinkError
+from .feed import LiveFeed
+from .link import Link, LinkError, upload_verified_all
 from .sorties import Upload, base_sortie
 
 log = logging.getLogger("sprayplan")
 EKF_ABS = ML.EKF_POS_HORIZ_ABS | ML.EKF_POS_VERT_ABS
+COMMIT_WALL = 1.0  # wall seconds a re-plan's decision and uploads may take before take-over
 
 
 @dataclass(frozen=True)
@@ -68,7 +73,7 @@ class FlyOptions:
     link_timeout: float = 5.0
     home_tolerance: float = 5.0
     retries: int = 2
-    budget: float = 0.2
+    budget: float = 0.1
     rounds: int = 50
     seed: int = 0
     landed_alt: float = 1.0
@@ -108,6 +113,7 @@ class _Drone:
     pwm: list[int] = field(default_factory=list)  # servo outputs, as of the message handled
     lla: tuple[float, float, float] | None = None  # position, as of the message handled
     relative_alt: float | None = None
+    pct: int | None = None  # battery percent, as of the message handled
 
 
 class MissionControl:
@@ -116,8 +122,10 @@ class MissionControl:
     def __init__(self, plan: Plan, addresses: dict[int, str], *,
                  export: ExportOptions | None = None, options: FlyOptions | None = None,
                  clock: ScaledClock | None = None,
-                 confirm: Callable[[int, Upload], bool] | None = None) -> None:
+                 confirm: Callable[[int, Upload], bool] | None = None,
+                 feed: LiveFeed | None = None) -> None:
         self.plan = plan
+        self.feed = feed
         self.mission: Mission = plan.mission
         self.export = export or ExportOptions()
         self.opt = options or FlyOptions()
@@ -131,6 +139,7 @@ class MissionControl:
         self.fp = np.asarray(m.flight_points, dtype=np.float64)
         self.tau = np.asarray(m.hold_time, dtype=np.float64)
         self.dose = fv.dose(m)
+        self.prepare()  # before the links open: no telemetry waits in their sockets meanwhile
         self.drones: list[_Drone] = []
         for k in range(m.m):
             if k not in addresses:
@@ -162,10 +171,12 @@ class MissionControl:
         entry.update(extra)
         self.log.append(entry)
         log.info("t=%.1f %s", t, message)
+        if self.feed is not None:
+            self.feed.write({**entry, "type": "event", "kind": kind})
 
     def _seg(self, st: _Drone, kind: str, t0: float, t1: float, p0: np.ndarray, p1: np.ndarray,
              node0: int | None, node1: int | None, target: int | None = None,
-             aborted: bool = False) -> None:
+             aborted: bool = False, rtl: bool = False) -> None:
         b0, l0 = st.battery, st.tank
         b1 = b0 - (t1 - t0) if kind != "swap" else fv.endurance(self.mission.drones[st.k])
         l1 = l0
@@ -176,7 +187,8 @@ class MissionControl:
         sortie = sum(1 for s in st.segments if s.kind == "swap") + 1
         st.segments.append(Segment(st.k, kind, t0, t1, np.asarray(p0, dtype=np.float64).copy(),
                                    np.asarray(p1, dtype=np.float64).copy(), node0, node1, b0, b1,
-                                   l0, l1, sortie, target, started=t0, aborted=aborted))
+                                   l0, l1, sortie, target, started=t0, aborted=aborted,
+                                   rtl=rtl))
         st.battery, st.tank = b1, l1
 
     def _position(self, st: _Drone) -> np.ndarray:
@@ -195,7 +207,8 @@ class MissionControl:
             st.hold = st.arrived = None
             p = self.fp[x + 1].copy()
         elif st.phase in ("air", "home"):
-            self._seg(st, "fly", st.leg_t0, max(t, st.leg_t0), st.point, p, st.node, None)
+            self._seg(st, "fly", st.leg_t0, max(t, st.leg_t0), st.point, p, st.node, None,
+                      rtl=st.phase == "home" and st.node is None)
         st.node, st.point, st.leg_t0 = None, p, t
         return p
 
@@ -206,8 +219,12 @@ class MissionControl:
         if kind == "GLOBAL_POSITION_INT":
             st.lla = (msg.lat / 1e7, msg.lon / 1e7, msg.alt / 1000.0)
             st.relative_alt = msg.relative_alt / 1000.0
+            if self.feed is not None and self.feed.due(st.k):
+                self.feed.position(t, st.k, self._position(st), st.phase, st.link.t.battery)
         elif kind == "SERVO_OUTPUT_RAW":
             st.pwm = [int(getattr(msg, f"servo{i}_raw")) for i in range(1, 17)]
+        elif kind in ("BATTERY_STATUS", "SYS_STATUS") and msg.battery_remaining >= 0:
+            st.pct = int(msg.battery_remaining)
         if t < st.since and kind != "GLOBAL_POSITION_INT" and kind != "SERVO_OUTPUT_RAW":
             return  # queued before its last start: already acted on, or stale
         if kind == "MISSION_ITEM_REACHED" and up is not None and st.phase == "air":
@@ -245,6 +262,9 @@ class MissionControl:
                     self.doubled.append(sp)
                 else:
                     self.sprays[x] = sp
+                if self.feed is not None:
+                    self.feed.write({"type": "spray", "t": sp.end, "drone": st.k, "target": x,
+                                     "start": sp.t, "end": sp.end})
                 st.leg_t0 = t0 + float(self.tau[x])
                 self._check_battery(st, t)
             else:
@@ -275,10 +295,11 @@ class MissionControl:
         return len(sv) >= ch and sv[ch - 1] >= (self.export.pwm_on + self.export.pwm_off) / 2
 
     def _landed(self, st: _Drone, t: float) -> None:
-        self._seg(st, "fly", st.leg_t0, max(t, st.leg_t0), st.point, self.fp[0], st.node, 0)
+        self._seg(st, "fly", st.leg_t0, max(t, st.leg_t0), st.point, self.fp[0], st.node, 0,
+                  rtl=st.phase == "home" and st.node is None)
         st.phase, st.node, st.point, st.leg_t0 = "ground", 0, self.fp[0].copy(), t
         st.landed_at, st.swapped, st.upload = t, False, None
-        pct = st.link.t.battery
+        pct = st.pct
         d = self.mission.drones[st.k]
         left = (pct / 100.0 * fv.endurance(d)) if pct is not None else math.nan
         msg = f"drone {st.k + 1} landed at the base, battery {pct}%"
@@ -342,7 +363,7 @@ class MissionControl:
         return need
 
     def _check_battery(self, st: _Drone, t: float) -> None:
-        pct = st.link.t.battery
+        pct = st.pct
         d = self.mission.drones[st.k]
         e = fv.endurance(d)
         if pct is None or not math.isfinite(e) or st.phase != "air" or self._draining:
@@ -389,21 +410,41 @@ class MissionControl:
             return
         p = self._cut(st, t)
         st.phase, st.queue = "home", []
-        st.home_eta = t + float(self.mission.drones[st.k].travel_time(p, self.fp[0]))
+        st.home_eta = t + fv.rtl_time(self.mission, st.k, p)
         self.note(t, "home", st.k, f"drone {st.k + 1} sent home (RTL): {why}")
 
     def _upload(self, st: _Drone, up: Upload, t: float) -> bool:
-        for attempt in range(1, self.opt.retries + 1):
-            st.uploads += 1
-            try:
-                st.link.upload_verified(up.items)
-                self.note(t, "upload", st.k, f"drone {st.k + 1}: {len(up.items)} items uploaded "
-                          f"and verified ({len(up.targets)} trees)")
-                return True
-            except LinkError as e:
-                self.note(t, "upload", st.k, f"{e} (attempt {attempt}/{self.opt.retries}); not "
-                          "armed")
-        return False
+        return self._upload_all([(st, up)], t)[0]
+
+    def _upload_all(self, jobs: list[tuple[_Drone, Upload]], t: float, *,
+                    retries: int | None = None, timeout: float | None = None) -> list[bool]:
+        """Upload and verify each drone's mission, all vehicles at once, up to ``retries``
+        attempts each (default the options'), each protocol step waiting up to ``timeout``
+        wall seconds (default the link's); True where the vehicle holds exactly that
+        mission."""
+        ok = [False] * len(jobs)
+        todo = list(range(len(jobs)))
+        tries = self.opt.retries if retries is None else retries
+        for attempt in range(1, tries + 1):
+            if not todo:
+                break
+            for j in todo:
+                jobs[j][0].uploads += 1
+            errors = upload_verified_all([(jobs[j][0].link, jobs[j][1].items) for j in todo],
+                                         timeout=timeout)
+            left = []
+            for j, e in zip(todo, errors, strict=True):
+                st, up = jobs[j]
+                if e is None:
+                    ok[j] = True
+                    self.note(t, "upload", st.k, f"drone {st.k + 1}: {len(up.items)} items "
+                              f"uploaded and verified ({len(up.targets)} trees)")
+                else:
+                    left.append(j)
+                    self.note(t, "upload", st.k, f"{e} (attempt {attempt}/{tries}); "
+                              "not armed")
+            todo = left
+        return ok
 
     def _start(self, st: _Drone) -> float:
         if st.link.command(ML.MAV_CMD_DO_SET_MISSION_CURRENT, 1) != ML.MAV_RESULT_ACCEPTED:
@@ -475,7 +516,7 @@ class MissionControl:
         if up is None:
             return None
         tm = self.mission.time_matrix(st.k)
-        margin = max(2.0, 1.0 * self.clock.scale)
+        margin = max(2.0, COMMIT_WALL * self.clock.scale)
         if st.hold is not None or st.arrived is not None:
             x = st.hold[0] if st.hold is not None else st.arrived[0]  # type: ignore[index]
             t_arr = st.hold[2] if st.hold is not None else st.arrived[1]  # type: ignore[index]
@@ -551,7 +592,10 @@ class MissionControl:
                 b = st.battery - (done - st.leg_t0)
                 pct = st.link.t.battery
                 if pct is not None and math.isfinite(e):
-                    b = min(b, (pct + 1) / 100.0 * e - (done - t))
+                    # the report is whole percent, rounded down, and as old as it is: plan
+                    # on its lower bound (the battery check, on the upper one, then never
+                    # calls this plan short)
+                    b = min(b, pct / 100.0 * e - (done - st.link.t.battery_at))
                 tank = st.tank - float(sum(self.dose[x] for x in fresh))
                 node = kept[-1] + 1
                 keep[st.k] = (kept, i)
@@ -572,6 +616,7 @@ class MissionControl:
         res = replan(m, t, starts, pool, budget=self.opt.budget, rounds=self.opt.rounds,
                      seed=self.opt.seed * 1_000_003 + len(self.replans))
         ok = True
+        jobs: list[tuple[_Drone, Upload, Upload, int]] = []  # (drone, new, old, last item kept)
         for s, dp in zip(starts, res.plans, strict=True):
             st = self.drones[s.drone]
             st.queue = [list(q) for q in dp.sorties]
@@ -597,24 +642,36 @@ class MissionControl:
                 forced.add(st.k)
                 ok = False
                 continue
-            if not self._upload(st, up, t):
+            jobs.append((st, up, old, end))
+        # in flight one attempt, each step at most twice the commit time: beyond it the
+        # take-over point is gone, and a vehicle that slow is treated as lost
+        verified_all = self._upload_all([(st, up) for st, up, _, _ in jobs], t, retries=1,
+                                        timeout=2.0 * COMMIT_WALL)
+        for (st, up, old, end), verified in zip(jobs, verified_all, strict=True):
+            if not verified:
                 self.fail(st.k, "its new mission could not be uploaded and verified")
                 ok = False
                 continue
-            self._drain(st)
-            cur = st.link.t.current
-            if cur is not None and cur > end and st.phase == "air":
-                # too late: it flies past the point the new mission takes over at; put the
-                # old mission back and let it finish its sortie as it was
-                self.note(t, "upload", st.k, f"drone {st.k + 1}: the new mission came after "
-                          f"item {end} (it is at {cur}); its old mission is put back")
-                if not self._upload(st, old, t):
-                    self._home(st, st.link.vehicle_time(), "its old mission could not be "
-                               "put back")
+            # what it reported before the vehicle accepted the new mission was of the old
+            # one, what came after of the new one (the two agree up to item ``end``)
+            ack, late = st.link.reply_time, None
+            while st.link.events and st.alive:
+                t_e, msg = st.link.events.popleft()
+                if st.upload is old and t_e >= ack:
+                    st.upload = up
+                if st.upload is old and msg.get_type() == "MISSION_CURRENT" \
+                        and int(msg.seq) > end:
+                    late = int(msg.seq)
+                self._handle(st, t_e, msg)
+            if st.alive and st.upload is old:
+                st.upload = up
+            if late is not None and st.alive and st.phase == "air":
+                # too late: it had left the items the two missions share, so the item it
+                # flies was replaced under it: home, and its trees go to the others
+                self._home(st, st.link.vehicle_time(), f"the new mission came after it had "
+                           f"left item {end} (it was at {late})")
                 forced.add(st.k)
                 ok = False
-                continue
-            st.upload = up
         latency = time.perf_counter() - wall0
         self.latencies.append(latency)
         positions = {s.drone: [float(v) for v in s.point] for s in starts}
@@ -626,6 +683,10 @@ class MissionControl:
         if res.unserved:
             msg += f"; {len(res.unserved)} trees no drone left can reach: unserved"
         self.note(t, "replan", None, msg, latency=latency, makespan=res.makespan)
+        if self.feed is not None:
+            self.feed.write({"type": "replan", "t": t, "unserved": list(res.unserved),
+                             "plans": [{"drone": p.drone, "first": p.first,
+                                        "sorties": p.sorties} for p in res.plans]})
         return ok
 
     # the loop -----------------------------------------------------------------------------
@@ -640,6 +701,20 @@ class MissionControl:
                 t, msg = st.link.events.popleft()
                 if st.alive:
                     self._handle(st, t, msg)
+
+    def prepare(self) -> None:
+        """What every re-plan needs, done before the flight so that no decision waits for
+        it: the re-planner's kernels (compiled or loaded from numba's cache), each drone's
+        leg times and the clearance check's ground model."""
+        from ..warmup import warm_up
+        from .sorties import prepare as prepare_sorties
+
+        warm_up(simulator=True)
+        m = self.mission
+        for k in range(m.m):
+            m.time_matrix(k)
+            m.cost_matrix(k)
+        prepare_sorties(self.plan, self.export)
 
     def ready(self) -> None:
         """Wait for every vehicle and check it can fly; a drone not ready is left out."""
