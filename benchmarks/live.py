@@ -13,6 +13,7 @@ campaign.
    through the simulator's history checker.
 
     python benchmarks/live.py --scenarios 200 [--scale 30] [--trees 12] [--seed 0] [--jobs 2]
+        [--only 42,45]  (those scenarios alone, same draws; --latency-runs 0 skips part 1)
 """
 
 from __future__ import annotations
@@ -204,24 +205,26 @@ def _one(job: tuple[int, list[Faults], list[tuple[float, str]]]) -> dict[str, ob
             "breaches": sum(1 for r in recs for _, left in r.landings
                             if left < m.drones[r.drone].reserve),
             "unavoidable": sum(1 for r in recs if _unavoidable(r, m.drones[r.drone].reserve)),
-            "check": "ok" if rep.ok else rep.violations[0][:60], "ok": rep.ok,
+            "check": "ok" if rep.ok else rep.violations[0][:60], "why": rep.violations, "ok": rep.ok,
             "latencies": list(mc.latencies)}
 
 
-def campaign(n_scen: int, trees: int, scale: float, seed: int, jobs: int) -> None:
+def campaign(n_scen: int, trees: int, scale: float, seed: int, jobs: int,
+             only: set[int] | None = None) -> None:
     m = geo_demo(trees, 3, 250.0)
     plan = solve(m, method="memetic", time_limit=2.0, seed=0).plan
     rng = np.random.default_rng(seed)
     todo, names = [], []
     for i in range(n_scen):
         faults, ops, name = scenario(rng, m.m, plan.makespan)
-        todo.append((i, faults, ops))
-        names.append(name)
+        if only is None or i + 1 in only:  # drawn all the same: scenario i stays scenario i
+            todo.append((i, faults, ops))
+            names.append(name)
     _CAMPAIGN.update(plan=plan, scale=scale)
     totals: Counter[str] = Counter()
     lat: list[float] = []
     t0 = time.perf_counter()
-    print(f"campaign: {n_scen} scenarios, n={m.n}, m={m.m}, emulator x{scale:g}, seed {seed}, "
+    print(f"campaign: {len(todo)} of {n_scen} scenarios, n={m.n}, m={m.m}, emulator x{scale:g}, seed {seed}, "
           f"{jobs} process(es)")
     print("| # | faults | sprayed | unserved | never | twice | reserve breaches (unavoidable) "
           "| check |")
@@ -240,11 +243,14 @@ def campaign(n_scen: int, trees: int, scale: float, seed: int, jobs: int) -> Non
             print(f"| {i + 1} | {name} | {r['sprayed']} | {r['unserved']} | {r['never']} | "
                   f"{r['twice']} | {r['breaches']} ({r['unavoidable']}) | {r['check']} |",
                   flush=True)
+            if only is not None and not r["ok"]:
+                for v in r["why"]:  # type: ignore[attr-defined]
+                    print(f"  check: {v}")
     finally:
         if pool is not None:
             pool.shutdown()
     wall = time.perf_counter() - t0
-    print(f"totals over {n_scen} scenarios: trees lost (never sprayed, not reported) "
+    print(f"totals over {len(todo)} scenarios: trees lost (never sprayed, not reported) "
           f"{totals['never']}, sprayed twice {totals['twice']}, reserve breaches "
           f"{totals['breaches']} (unavoidable: even an RTL at the battery drop lands below "
           f"the reserve: {totals['unavoidable']}), unserved (reported) {totals['unserved']}, checker failures "
@@ -263,12 +269,14 @@ def main() -> None:
     ap.add_argument("--latency-runs", type=int, default=len(LATENCY_RUNS),
                     help="flights of the latency part (0: skip it)")
     ap.add_argument("--jobs", type=int, default=1, help="campaign flights at once")
+    ap.add_argument("--only", type=lambda v: {int(x) for x in v.split(",") if x},
+                    help="fly only these scenarios (1-based, as numbered in the table)")
     a = ap.parse_args()
     print(f"machine: {platform.node()} {platform.machine()}, python {sys.version.split()[0]}")
     if a.latency_runs > 0:
         latency(a.latency_scale, a.latency_runs)
     if a.scenarios > 0:
-        campaign(a.scenarios, a.trees, a.scale, a.seed, a.jobs)
+        campaign(a.scenarios, a.trees, a.scale, a.seed, a.jobs, a.only)
 
 
 if __name__ == "__main__":

@@ -14,7 +14,8 @@ simulator's ``Segment``), and takes decisions, each logged with its reason:
 - **battery**: a drone whose measured battery is below what the rest of its sortie needs
   under the motion model plus its reserve is sent home (RTL) and the plan is redone;
 - **re-plan** (sim/replan.py, open starts): a drone in the air keeps its mission up to a
-  take-over tree whose spray ends at least ``COMMIT_WALL`` wall seconds ahead; its new
+  take-over tree whose spray ends at least ``COMMIT_WALL`` wall seconds (at the clock's
+  speed) ahead, or twice the slowest recent upload by the vehicle's clock; its new
   mission is the exporter's sortie over the trees it keeps and its new ones
   (clearance-checked), so it repeats every item up to that tree's sprayer-off item exactly
   and only replaces what comes after. The new missions of all drones in the air are
@@ -57,6 +58,7 @@ from .sorties import Upload, base_sortie
 log = logging.getLogger("sprayplan")
 EKF_ABS = ML.EKF_POS_HORIZ_ABS | ML.EKF_POS_VERT_ABS
 COMMIT_WALL = 1.0  # wall seconds a re-plan's decision and uploads may take before take-over
+COMMIT_SLACK = 2.0  # times the slowest recent in-flight upload, in vehicle seconds
 
 
 @dataclass(frozen=True)
@@ -114,6 +116,7 @@ class _Drone:
     lla: tuple[float, float, float] | None = None  # position, as of the message handled
     relative_alt: float | None = None
     pct: int | None = None  # battery percent, as of the message handled
+    pct_at: float = 0.0  # vehicle time of that report
 
 
 class MissionControl:
@@ -164,6 +167,7 @@ class MissionControl:
         self._pending: list[str] = []
         self._draining = False
         self._low: dict[int, int] = {}  # drone -> index of the tree to come home after
+        self._took: list[float] = []  # vehicle seconds from decision to accepted upload
 
     # record ---------------------------------------------------------------------------
     def note(self, t: float, kind: str, drone: int | None, message: str, **extra: Any) -> None:
@@ -205,10 +209,12 @@ class MissionControl:
                       x + 1, x, aborted=True)
             self.aborted.append((x, st.k, t))
             st.hold = st.arrived = None
-            p = self.fp[x + 1].copy()
-        elif st.phase in ("air", "home"):
+            # it stays at the spray point: what comes next starts at that node
+            st.node, st.point, st.leg_t0 = x + 1, self.fp[x + 1].copy(), max(t, t_arr)
+            return st.point.copy()
+        if st.phase in ("air", "home"):
             self._seg(st, "fly", st.leg_t0, max(t, st.leg_t0), st.point, p, st.node, None,
-                      rtl=st.phase == "home" and st.node is None)
+                      rtl=st.phase == "home")
         st.node, st.point, st.leg_t0 = None, p, t
         return p
 
@@ -224,7 +230,7 @@ class MissionControl:
         elif kind == "SERVO_OUTPUT_RAW":
             st.pwm = [int(getattr(msg, f"servo{i}_raw")) for i in range(1, 17)]
         elif kind in ("BATTERY_STATUS", "SYS_STATUS") and msg.battery_remaining >= 0:
-            st.pct = int(msg.battery_remaining)
+            st.pct, st.pct_at = int(msg.battery_remaining), t
         if t < st.since and kind != "GLOBAL_POSITION_INT" and kind != "SERVO_OUTPUT_RAW":
             return  # queued before its last start: already acted on, or stale
         if kind == "MISSION_ITEM_REACHED" and up is not None and st.phase == "air":
@@ -262,6 +268,11 @@ class MissionControl:
                     self.doubled.append(sp)
                 else:
                     self.sprays[x] = sp
+                for o in self.drones:  # a race lost to a late upload: it must not spray it too
+                    if o is not st and o.alive and o.phase == "air" and self._conflict(o) \
+                            is not None:
+                        self._pending.append(f"{self.mission.label(x)}, sprayed by drone "
+                                             f"{st.k + 1}, is in drone {o.k + 1}'s mission")
                 if self.feed is not None:
                     self.feed.write({"type": "spray", "t": sp.end, "drone": st.k, "target": x,
                                      "start": sp.t, "end": sp.end})
@@ -296,7 +307,7 @@ class MissionControl:
 
     def _landed(self, st: _Drone, t: float) -> None:
         self._seg(st, "fly", st.leg_t0, max(t, st.leg_t0), st.point, self.fp[0], st.node, 0,
-                  rtl=st.phase == "home" and st.node is None)
+                  rtl=st.phase == "home")
         st.phase, st.node, st.point, st.leg_t0 = "ground", 0, self.fp[0].copy(), t
         st.landed_at, st.swapped, st.upload = t, False, None
         pct = st.pct
@@ -321,7 +332,7 @@ class MissionControl:
                 if st.link.set_mode(COPTER_MODES["RTL"]):
                     t = st.link.reply_time
                     self._draining = True
-                    self._drain(st)
+                    self._drain(st, until=t)
                     self._draining = False
             except LinkError:
                 pass
@@ -362,13 +373,28 @@ class MissionControl:
             need += float(self.tau[x]) + float(tm[x + 1, nodes[i + 1]])
         return need
 
+    def _battery(self, st: _Drone, t: float) -> tuple[float, bool]:
+        """Seconds of endurance drone st has left at t, and whether its last report agrees
+        with the model's count. The report is whole percent, rounded down, and as old as it
+        is: the truth lies in [pct, pct + 1) % less the time since. Within it the model's
+        count stands; outside it (a battery drop, a faster drain) the report's lower bound."""
+        e = fv.endurance(self.mission.drones[st.k])
+        model = st.battery - max(0.0, t - st.leg_t0)
+        if st.pct is None or not math.isfinite(e):
+            return model, True
+        low = st.pct / 100.0 * e - max(0.0, t - st.pct_at)
+        high = low + e / 100.0
+        if low - 1e-6 <= model <= high + 1e-6:
+            return model, True
+        return low, False
+
     def _check_battery(self, st: _Drone, t: float) -> None:
         pct = st.pct
         d = self.mission.drones[st.k]
         e = fv.endurance(d)
         if pct is None or not math.isfinite(e) or st.phase != "air" or self._draining:
             return
-        have = (pct + 1) / 100.0 * e  # the report is whole percent, rounded down
+        have, _ = self._battery(st, t)
         need = self._remaining_need(st, t) + fv.reserve(d)
         if have >= need or st.k in self._low:
             return
@@ -404,7 +430,9 @@ class MissionControl:
         t = st.link.reply_time
         phase = st.phase
         self._draining = True
-        self._drain(st)
+        # only what the vehicle did before it took the RTL: the leg is cut where the
+        # acknowledgement found it (later reports are of the RTL, handled in its phase)
+        self._drain(st, until=t)
         self._draining = False
         if st.phase != phase:
             return
@@ -501,11 +529,26 @@ class MissionControl:
                      + sum(self.tau[x] for x in targets))
 
     # re-planning ------------------------------------------------------------------------------
-    def _drain(self, st: _Drone) -> None:
-        """Handle the messages a protocol exchange queued, in order."""
+    def _drain(self, st: _Drone, until: float | None = None) -> None:
+        """Handle the messages a protocol exchange queued, in order (``until``: only those
+        the vehicle sent up to that time)."""
         while st.link.events and st.alive:
+            if until is not None and st.link.events[0][0] > until:
+                return
             t, msg = st.link.events.popleft()
             self._handle(st, t, msg)
+
+    def _conflict(self, st: _Drone) -> int | None:
+        """The index in a flying drone's mission targets of the first tree it has still to
+        spray that another drone has sprayed (after a late upload), or None."""
+        up = st.upload
+        if up is None:
+            return None
+        for i in range(st.next_idx, len(up.targets)):
+            sp = self.sprays.get(up.targets[i])
+            if sp is not None and sp.drone != st.k:
+                return i
+        return None
 
     def _commit(self, st: _Drone, t: float) -> tuple[int, float] | None:
         """Where a drone on a sortie can take a new mission: the index i in its mission's
@@ -516,7 +559,8 @@ class MissionControl:
         if up is None:
             return None
         tm = self.mission.time_matrix(st.k)
-        margin = max(2.0, COMMIT_WALL * self.clock.scale)
+        margin = max(2.0, COMMIT_WALL * self.clock.scale,
+                     COMMIT_SLACK * max(self._took[-8:], default=0.0))
         if st.hold is not None or st.arrived is not None:
             x = st.hold[0] if st.hold is not None else st.arrived[0]  # type: ignore[index]
             t_arr = st.hold[2] if st.hold is not None else st.arrived[1]  # type: ignore[index]
@@ -567,6 +611,17 @@ class MissionControl:
             if st.phase == "air" and silent:
                 forced.add(st.k)  # no upload to a drone out of touch: it keeps its mission
             cm = self._commit(st, t) if st.phase == "air" and st.k not in forced else None
+            j = self._conflict(st) if st.phase == "air" else None
+            if j is not None and (cm is None or j <= cm[0]):
+                # it would fly to a tree already sprayed before a new mission can take over
+                # (never a second dose): home, its trees to the others
+                x = st.upload.targets[j]  # type: ignore[union-attr]
+                self._home(st, t, f"{m.label(x)}, ahead in the items it flies, was sprayed by "
+                           f"drone {self.sprays[x].drone + 1} meanwhile")
+                forced.add(st.k)
+                cm = None
+                if not st.alive:
+                    continue
             if cm is not None and st.upload is not None and st.k in self._low:
                 i, done = cm  # low battery: home after the tree chosen then, then a swap
                 j = self._low[st.k]
@@ -590,12 +645,11 @@ class MissionControl:
                 fresh = [x for x in kept if x not in self.sprays]
                 busy.update(fresh)
                 b = st.battery - (done - st.leg_t0)
-                pct = st.link.t.battery
-                if pct is not None and math.isfinite(e):
-                    # the report is whole percent, rounded down, and as old as it is: plan
-                    # on its lower bound (the battery check, on the upper one, then never
-                    # calls this plan short)
-                    b = min(b, pct / 100.0 * e - (done - st.link.t.battery_at))
+                now, agrees = self._battery(st, t)
+                if not agrees:
+                    # plan on the report's lower bound less one percent, its resolution: the
+                    # battery check's later lower bounds then never call this plan short
+                    b = min(b, now - (done - t) - e / 100.0)
                 tank = st.tank - float(sum(self.dose[x] for x in fresh))
                 node = kept[-1] + 1
                 keep[st.k] = (kept, i)
@@ -655,6 +709,7 @@ class MissionControl:
             # what it reported before the vehicle accepted the new mission was of the old
             # one, what came after of the new one (the two agree up to item ``end``)
             ack, late = st.link.reply_time, None
+            self._took.append(max(0.0, ack - t))  # how long it took, by the vehicle's clock
             while st.link.events and st.alive:
                 t_e, msg = st.link.events.popleft()
                 if st.upload is old and t_e >= ack:

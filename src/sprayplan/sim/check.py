@@ -16,8 +16,8 @@ Guarantees checked:
   history ends in the air failed at that moment;
 - a leg from a node starts at that node's point and at the node the previous segment
   ended at;
-- an RTL (the vehicle's return from a point in the air, in live logs) ends at the base and
-  takes the RTL time from that point (``fleet_view.rtl_time``);
+- an RTL (the vehicle's return from rest at a point in the air, a spray point's or not, in
+  live logs) ends at the base and takes the RTL time from that point (``fleet_view.rtl_time``);
 - a leg cut in the air has flown what its duration allows (the paper's straight legs), or
   (flight-height or vehicle model) stopped on its leg where its time fraction puts it and is
   finished by its rest;
@@ -212,7 +212,7 @@ def _check_leg(h: History, k: int, i: int, fp: np.ndarray, tol: float, out: list
     s = segs[i]
     where = f"drone {k} segment {i} ({s.kind} {s.t0:.2f}-{s.t1:.2f} s)"
     dur = s.t1 - s.t0
-    if s.rtl and (s.node0 is not None or s.leg_from is not None or s.node1 not in (0, None)):
+    if s.rtl and (s.leg_from is not None or s.node1 not in (0, None)):
         out.append(f"{where} is marked RTL but is not a flight home from a point in the air")
     if s.node0 is not None and _off(s.p0, fp[s.node0]):
         out.append(f"{where} leaves node {s.node0} from {_pt(s.p0)}, not from its point "
@@ -235,15 +235,15 @@ def _check_leg(h: History, k: int, i: int, fp: np.ndarray, tol: float, out: list
                            f"{s.node1}, cut {prev.t1 - s.started:.3f} s after it began, is at "
                            f"{_pt(prev.p1)}, not at {_pt(a + frac * (b - a))}")
     if s.node1 is not None:
-        if s.node0 is not None:  # a whole leg between two nodes
+        if s.rtl:  # home by the vehicle's own RTL from rest in the air (a node's point or not)
+            got, want = dur, fv.rtl_time(mission, k, s.p0)
+            if s.node1 != 0:
+                out.append(f"{where} is an RTL that does not end at the base")
+        elif s.node0 is not None:  # a whole leg between two nodes
             got, want = dur, float(mission.leg_time(k, s.node0, s.node1))
         elif s.leg_from is not None:  # the rest of a leg cut by a re-plan
             got = s.t1 - float(s.started)  # type: ignore[arg-type]
             want = float(mission.leg_time(k, s.leg_from, s.node1))
-        elif s.rtl:  # home from a point in the air by the vehicle's own RTL
-            got, want = dur, fv.rtl_time(mission, k, s.p0)
-            if s.node1 != 0:
-                out.append(f"{where} is an RTL that does not end at the base")
         else:  # straight from a point in the air
             got, want = dur, float(d.travel_time(s.p0, fp[s.node1]))
             if mission.heights is not None or mission.motion == "vehicle":
