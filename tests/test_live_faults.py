@@ -1,0 +1,126 @@
+"""Live mission control on a loaded ground station: the controller stalled at the worst
+moments (the emulator, in its own process, flies on meanwhile), and the battery estimate.
+
+Each stall stands for what a busy machine does to the ground station at 30 times real
+speed: a fraction of a wall second is many emulated seconds in which the vehicle's reports
+queue up unread.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from typing import Any
+
+import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
+
+from sprayplan.live import Faults
+from sprayplan.live import control as lc
+from sprayplan.live.link import Link
+from sprayplan.plan import Plan
+from sprayplan.sim import fleet_view as fv
+from sprayplan.sim.check import check_history
+
+from .test_live import _assert_every_tree_once, _fly, _physical, mission, plan  # noqa: F401
+
+
+def _stall(seconds: float) -> None:
+    time.sleep(seconds)
+
+
+def test_rtl_cut_where_the_acknowledgement_found_the_vehicle(
+        plan: Plan, monkeypatch: pytest.MonkeyPatch) -> None:
+    """The reports that follow an RTL's acknowledgement (already on the way home) are not
+    where the flight in progress was cut: the RTL leg takes the RTL time from that point."""
+    orig = Link.set_mode
+
+    def slow(self: Link, mode: int) -> bool:
+        ok = orig(self, mode)
+        _stall(0.25)  # the vehicle climbs on its RTL while the ground station is busy
+        self.pump()
+        return ok
+
+    monkeypatch.setattr(Link, "set_mode", slow)
+    mc, vs, h = _fly(plan, [Faults(), Faults(), Faults(battery_drop=(60.0, 45.0))])
+    assert any(e["type"] == "home" for e in mc.log)
+    rep = check_history(h, tol=1e-3)  # type: ignore[arg-type]
+    assert rep.ok, rep.violations[:3]
+
+
+def test_rtl_from_a_spray_point_reached_before_the_command(
+        plan: Plan, monkeypatch: pytest.MonkeyPatch) -> None:
+    """The vehicle reaches a tree's spray point while the RTL command is being sent: the
+    spray is aborted there and the RTL starts at that node; the log passes the checker."""
+    orig = Link.set_mode
+    seen: list[int] = []
+
+    def late(self: Link, mode: int) -> bool:
+        if mode == lc.COPTER_MODES["RTL"]:
+            deadline = time.monotonic() + 3.0
+            while time.monotonic() < deadline:  # stalled until it holds at its next tree
+                got = self.pump(wait=0.005)
+                if any(m.get_type() == "SERVO_OUTPUT_RAW" and m.servo9_raw >= 1500
+                       for _, m in got):  # the sprayer (servo 9) on: at a spray point
+                    seen.append(self.drone)
+                    break
+        return orig(self, mode)
+
+    monkeypatch.setattr(Link, "set_mode", late)
+    mc, vs, h = _fly(plan, [Faults(battery_drop=(30.0, 50.0)), Faults(), Faults()])
+    assert seen and mc.aborted, "the stall did not end at a spray point"
+    rep = check_history(h, tol=1e-3)  # type: ignore[arg-type]
+    assert rep.ok, rep.violations[:3]
+    assert max(_physical(vs).values()) == 1
+
+
+def test_a_late_upload_never_doses_a_tree_twice(
+        plan: Plan, monkeypatch: pytest.MonkeyPatch) -> None:
+    """A re-plan's uploads held up for longer than the take-over margin (one drone fails,
+    the ground station stalls): the drones that went past their take-over points are sent
+    home, and no tree that one of them sprayed meanwhile is sprayed again by another."""
+    orig = lc.upload_verified_all
+
+    def stalled(jobs: Any, timeout: float | None = None) -> Any:
+        if any(link.t.armed for link, _ in jobs):
+            _stall(1.8)  # about 54 emulated seconds: past a take-over point and one tree
+        return orig(jobs, timeout=timeout)
+
+    monkeypatch.setattr(lc, "upload_verified_all", stalled)
+    mc, vs, h = _fly(plan, [Faults(), Faults(), Faults(crash_at=40.0)])
+    phys = _physical(vs)
+    assert max(phys.values()) == 1, phys
+    assert not mc.doubled
+    rep = check_history(h, tol=1e-3)  # type: ignore[arg-type]
+    assert rep.ok and not rep.doubled, rep.violations[:3]
+
+
+@settings(max_examples=300, deadline=None)
+@given(true=st.floats(0.0, 250.0), model=st.floats(0.0, 250.0), age=st.floats(0.0, 5.0))
+def test_battery_estimate_is_never_above_the_truth_when_the_model_disagrees(
+        true: float, model: float, age: float) -> None:
+    """The report (whole percent, rounded down, ``age`` s old) bounds the truth; where the
+    model's count is outside those bounds the estimate is at most the truth."""
+    e = 250.0
+
+    class _D:
+        battery, leg_t0, pct_at, k = model, 10.0, 10.0 - age, 0
+        pct = int(100.0 * (true + age) / e) if true + age <= e else 100
+
+    class _M:
+        mission = type("M", (), {"drones": [type("D", (), {})()]})()
+
+    fake = _M()
+    orig = fv.endurance
+    try:
+        fv.endurance = lambda d: e  # type: ignore[assignment]
+        have, agrees = lc.MissionControl._battery(fake, _D(), 10.0)  # type: ignore[arg-type]
+    finally:
+        fv.endurance = orig  # type: ignore[assignment]
+    if true + age > e:
+        return
+    if agrees:
+        assert math.isclose(have, model) and have <= true + e / 100.0 + 1e-9
+    else:
+        assert have <= true + 1e-9
