@@ -594,6 +594,8 @@ class MissionControl:
 
     def _replan_once(self, why: str, forced: set[int], wall0: float) -> bool:
         m = self.mission
+        for st in self.drones:  # what the vehicles reported while the ground station was busy
+            self._drain(st)
         t = max(st.link.vehicle_time() for st in self.drones)
         starts: list[Start] = []
         keep: dict[int, tuple[list[int], int]] = {}  # drone -> (targets kept, index of the last)
@@ -703,6 +705,15 @@ class MissionControl:
                                         timeout=2.0 * COMMIT_WALL)
         for (st, up, old, end), verified in zip(jobs, verified_all, strict=True):
             if not verified:
+                # what it did on the items both missions share counts (a spray missed here
+                # would be given to another drone); later reports may be of either mission
+                while st.link.events and st.alive:
+                    t_e, msg = st.link.events[0]
+                    if msg.get_type() in ("MISSION_CURRENT", "MISSION_ITEM_REACHED") \
+                            and int(msg.seq) > end:
+                        break
+                    st.link.events.popleft()
+                    self._handle(st, t_e, msg)
                 self.fail(st.k, "its new mission could not be uploaded and verified")
                 ok = False
                 continue
