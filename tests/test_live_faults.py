@@ -10,20 +10,40 @@ from __future__ import annotations
 
 import math
 import time
+from types import SimpleNamespace
 from typing import Any
 
+import numpy as np
 import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
+from sprayplan import validate
+from sprayplan.fleet import Drone
+from sprayplan.io import read_mission
 from sprayplan.live import Faults
 from sprayplan.live import control as lc
 from sprayplan.live.link import Link
+from sprayplan.options import MissionOptions
 from sprayplan.plan import Plan
 from sprayplan.sim import fleet_view as fv
 from sprayplan.sim.check import check_history
 
-from .test_live import _assert_every_tree_once, _fly, _physical, mission, plan  # noqa: F401
+from .geo_data import BASE_L93, l93_csv, survey
+from .test_live import COLUMNS, _fly, _physical
+
+DRONE = Drone(speed=5.0, endurance=250.0, reserve=30.0, swap_time=20.0, motion="vehicle")
+
+
+@pytest.fixture(scope="module")
+def plan(tmp_path_factory: pytest.TempPathFactory) -> Plan:
+    """The live tests' field: 12 trees, 3 drones, one sortie of 4 trees each."""
+    f = tmp_path_factory.mktemp("faults") / "trees.csv"
+    f.write_text(l93_csv(survey(12, seed=7, spacing=4.0)))
+    m = read_mission(f, MissionOptions(crs="EPSG:2154", columns=COLUMNS, base=BASE_L93,
+                                       fleet=[DRONE] * 3, spray_time=2.0))
+    ids = [int(x) for x in np.argsort(np.arctan2(m.targets[:, 1], m.targets[:, 0]))]
+    return validate(Plan.from_sorties(m, [[ids[0:4]], [ids[4:8]], [ids[8:12]]]))
 
 
 def _stall(seconds: float) -> None:
@@ -43,7 +63,7 @@ def test_rtl_cut_where_the_acknowledgement_found_the_vehicle(
         return ok
 
     monkeypatch.setattr(Link, "set_mode", slow)
-    mc, vs, h = _fly(plan, [Faults(), Faults(), Faults(battery_drop=(60.0, 45.0))])
+    mc, _, h = _fly(plan, [Faults(), Faults(), Faults(battery_drop=(60.0, 45.0))])
     assert any(e["type"] == "home" for e in mc.log)
     rep = check_history(h, tol=1e-3)  # type: ignore[arg-type]
     assert rep.ok, rep.violations[:3]
@@ -101,25 +121,15 @@ def test_a_late_upload_never_doses_a_tree_twice(
 def test_battery_estimate_is_never_above_the_truth_when_the_model_disagrees(
         true: float, model: float, age: float) -> None:
     """The report (whole percent, rounded down, ``age`` s old) bounds the truth; where the
-    model's count is outside those bounds the estimate is at most the truth."""
-    e = 250.0
-
-    class _D:
-        battery, leg_t0, pct_at, k = model, 10.0, 10.0 - age, 0
-        pct = int(100.0 * (true + age) / e) if true + age <= e else 100
-
-    class _M:
-        mission = type("M", (), {"drones": [type("D", (), {})()]})()
-
-    fake = _M()
-    orig = fv.endurance
-    try:
-        fv.endurance = lambda d: e  # type: ignore[assignment]
-        have, agrees = lc.MissionControl._battery(fake, _D(), 10.0)  # type: ignore[arg-type]
-    finally:
-        fv.endurance = orig  # type: ignore[assignment]
+    model's count is outside those bounds the estimate is at most the truth, else it is
+    the model's count (at most one percent above the truth)."""
+    e = fv.endurance(DRONE)
     if true + age > e:
         return
+    drone = SimpleNamespace(k=0, battery=model, leg_t0=10.0, pct_at=10.0 - age,
+                            pct=int(100.0 * (true + age) / e))
+    control = SimpleNamespace(mission=SimpleNamespace(drones=[DRONE]))
+    have, agrees = lc.MissionControl._battery(control, drone, 10.0)  # type: ignore[arg-type]
     if agrees:
         assert math.isclose(have, model) and have <= true + e / 100.0 + 1e-9
     else:
