@@ -296,9 +296,11 @@ class MissionControl:
                               if rel is not None else "disarmed in the air", t)
         elif kind == "STATUSTEXT":
             self.note(t, "statustext", st.k, f"drone {st.k + 1} says: {msg.text}")
-        elif kind in ("BATTERY_STATUS", "SYS_STATUS") and st.phase == "air" and st.hold is None \
-                and st.arrived is None:
-            self._check_battery(st, t)
+        elif kind in ("BATTERY_STATUS", "SYS_STATUS") and st.phase == "air":
+            if st.hold is None and st.arrived is None:
+                self._check_battery(st, t)
+            else:
+                self._check_battery_spraying(st, t)
 
     def _servo_on(self, st: _Drone) -> bool:
         sv = st.pwm
@@ -416,6 +418,23 @@ class MissionControl:
             why += f"; not enough to finish up to its next take-over point ({cm[1] - t:.0f} s) and fly home"
         self._home(st, t, why)
         self._pending.append(f"drone {st.k + 1} low battery")
+
+    def _check_battery_spraying(self, st: _Drone, t: float) -> None:
+        """At a spray point: home at once (the spray aborted) when the battery cannot even
+        finish this spray and fly home with the reserve left; else the check after it."""
+        d = self.mission.drones[st.k]
+        if st.pct is None or not math.isfinite(fv.endurance(d)) or self._draining \
+                or st.k in self._low:
+            return
+        x, t_arr = (st.hold[0], st.hold[2]) if st.hold is not None else st.arrived  # type: ignore[misc]
+        have, _ = self._battery(st, t)
+        need = max(0.0, t_arr + float(self.tau[x]) - t) \
+            + fv.rtl_time(self.mission, st.k, self.fp[x + 1]) + fv.reserve(d)
+        if have < need:
+            self._home(st, t, f"battery {st.pct}% ({have:.0f} s) is below the {need:.0f} s "
+                       f"that finishing the spray of {self.mission.label(x)}, flying home and "
+                       "the reserve need")
+            self._pending.append(f"drone {st.k + 1} low battery")
 
     def _home(self, st: _Drone, t: float, why: str) -> None:
         """RTL now (the drone's remaining trees go back to the pool)."""

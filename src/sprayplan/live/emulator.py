@@ -540,6 +540,7 @@ class EmulatedVehicle:
                 self.after_drop = (f.battery_drop[0], self.battery
                                    - fv.rtl_time(self.mission, self.k, self.pos))
             self._text(f.battery_drop[0], ML.MAV_SEVERITY_WARNING, "Battery cell failure")
+            self.send_status(f.battery_drop[0])  # the battery monitor reports it at once
         if f.crash_at is not None and not self.crashed and t >= f.crash_at:
             self._advance_to(f.crash_at)
             self._stop(f.crash_at)
