@@ -28,7 +28,7 @@ expect = playwright_api.expect
 from sprayplan.live.feed import LiveFeed  # noqa: E402
 from sprayplan.mission import Mission  # noqa: E402
 
-from .test_web_browser import free_port  # noqa: E402
+from .web_cases import free_port  # noqa: E402
 
 
 @pytest.fixture()
