@@ -22,6 +22,7 @@ from __future__ import annotations
 
 import math
 import time
+from collections.abc import Iterable
 from dataclasses import dataclass
 
 import numpy as np
@@ -29,6 +30,7 @@ import numpy as np
 from .._kernels.construct import nearest_neighbour
 from .._kernels.genetic import broken_pairs, order_crossover, route_links
 from .._kernels.local_search import local_search, local_search_active
+from .._kernels.oropt import or_opt_route
 from .._kernels.routes import load_routes, refresh_route
 from .._kernels.split_fast import split_auto
 from ..mission import Mission
@@ -68,6 +70,11 @@ class Params:
         iterated local search on the best solution (a child costs a long local search there).
     ils_steps: ruin-and-recreate steps per batch.
     ils_ruin: range of how many targets near a random one each step removes and reinserts.
+    or_opt: after each local search, move segments of up to ``or_opt_len`` targets within
+        their route (or-3opt, either orientation), then search again while it helps.
+    or_opt_len: longest segment of those moves.
+    kick_after: on fields below ``ils_from``, children without a new best after which the
+        search alternates them with kicks on the best solution (None: never).
     """
 
     population: int = 25
@@ -82,11 +89,17 @@ class Params:
     ils_from: int = 400
     ils_steps: int = 40
     ils_ruin: tuple[int, int] = (15, 40)
+    or_opt: bool = True
+    or_opt_len: int = 100
+    kick_after: int | None = 200
 
     def __post_init__(self) -> None:
         if self.default_patience is not None and self.default_patience < 1:
             raise ValueError("memetic: default_patience must be >= 1")
-        for name in ("population", "generation", "neighbours", "restart_after", "max_moves"):
+        if self.kick_after is not None and self.kick_after < 0:
+            raise ValueError("memetic: kick_after must be >= 0 or None")
+        for name in ("population", "generation", "neighbours", "restart_after", "max_moves",
+                     "or_opt_len"):
             if int(getattr(self, name)) < 1:
                 raise ValueError(f"memetic: {name} must be >= 1")
         if not 0 <= self.elite <= self.population:
@@ -205,21 +218,43 @@ class _Search:
         for _ in range(4):
             routes, lens, pre, rcost, route_of, pos = load_routes(self.cost, giant, bounds, self.m)
             order = self.rng.permutation(self.targets)
-            # in chunks of moves, so that a long search on a big field still sees the deadline
-            done = 0
-            while done < self.params.max_moves:
-                step = min(LS_CHUNK, self.params.max_moves - done)
-                made = local_search(self.cost, self.neigh, routes, lens, pre, rcost, route_of,
-                                    pos, order, self.limit, step)
-                done += made
-                if made < step or self.halt():
-                    break
+            self._search(routes, lens, pre, rcost, route_of, pos, order)
             ind = self._from_arrays(routes, lens, rcost)
             value, cut = split_auto(self.cost, ind.giant, self.m, self.limit)
             if not value < ind.makespan * (1 - 1e-12):
                 return ind
             giant, bounds = ind.giant, cut
         return ind
+
+    def _search(self, routes: np.ndarray, lens: np.ndarray, pre: np.ndarray, rcost: np.ndarray,
+                route_of: np.ndarray, pos: np.ndarray, order: np.ndarray) -> None:
+        """The local search to a local optimum (in chunks of moves, so that a long search on
+        a big field still sees the deadline); with ``or_opt``, or-3opt on every route once it
+        stops, and the search again while that moves something."""
+        done = 0
+        max_moves = self.params.max_moves
+        while done < max_moves:
+            step = min(LS_CHUNK, max_moves - done)
+            made = local_search(self.cost, self.neigh, routes, lens, pre, rcost, route_of,
+                                pos, order, self.limit, step)
+            done += made
+            if self.halt():
+                return
+            if made < step:
+                if not self.params.or_opt:
+                    return
+                more = self._or_opt(routes, lens, pre, rcost, route_of, pos, range(self.m))
+                if more == 0:
+                    return
+                done += more
+
+    def _or_opt(self, routes: np.ndarray, lens: np.ndarray, pre: np.ndarray, rcost: np.ndarray,
+                route_of: np.ndarray, pos: np.ndarray, which: Iterable[int]) -> int:
+        made = 0
+        for r in which:
+            made += or_opt_route(self.cost, self.neigh, routes, lens, pre, rcost, route_of, pos,
+                                 int(r), self.params.or_opt_len, self.params.max_moves)
+        return made
 
     def educate(self, giant: np.ndarray) -> Individual | None:
         value, bounds = split_auto(self.cost, giant, self.m, self.limit)
@@ -357,9 +392,26 @@ class _Search:
             r, p = route_of[x], pos[x]
             active[routes[r, p - 1]] = active[routes[r, p + 1]] = active[x] = True
         active[0] = False
+        order = self.rng.permutation(self.targets)
         local_search_active(self.cost, self.neigh, routes, lens, pre, rcost, route_of, pos,
-                            self.rng.permutation(self.targets), self.limit,
-                            self.params.max_moves, active)
+                            order, self.limit, self.params.max_moves, active)
+        if self.params.or_opt:
+            # or-3opt on the routes the step changed, then the search from what that moved
+            changed = [r for r in range(self.m) if not np.array_equal(routes[r], cur[0][r])]
+            while changed:
+                snap = routes.copy()
+                if self._or_opt(routes, lens, pre, rcost, route_of, pos, changed) == 0:
+                    break
+                active = np.zeros(self.n + 1, dtype=np.bool_)
+                for r in changed:
+                    if not np.array_equal(routes[r], snap[r]):
+                        active[routes[r, 1 : lens[r] + 1]] = True
+                snap = routes.copy()
+                if local_search_active(self.cost, self.neigh, routes, lens, pre, rcost, route_of,
+                                       pos, order, self.limit, self.params.max_moves,
+                                       active) == 0:
+                    break
+                changed = [r for r in range(self.m) if not np.array_equal(routes[r], snap[r])]
         return arr
 
     def ils(self, best: Individual) -> Individual | None:
@@ -440,8 +492,11 @@ def run(
     while not stop(best.makespan if best is not None else math.inf):
         iteration += 1
         since_best += 1
-        if mission.n >= params.ils_from and best is not None and iteration % 2 == 0:
-            offer(search.ils(best))  # large fields: every other step improves the best directly
+        stalled = params.kick_after is not None and since_best > params.kick_after
+        if (mission.n >= params.ils_from or stalled) and best is not None and iteration % 2 == 0:
+            # large fields, or a population that stopped improving: every other step
+            # kicks the best (ruin and recreate) and keeps what improves it
+            offer(search.ils(best))
         elif init_left > 0 or len(pop) < 2:
             init_left -= 1
             offer(search.educate(search.random_giant()))
