@@ -9,7 +9,7 @@ file (DIR/bks.csv) whose instance file is in DIR: instances of at most ``--small
 targets at each of ``--small-budgets`` seconds, larger ones at ``--large-budget``
 seconds; seeds 0..K-1. Each run is one process on one core (``--jobs`` runs that many
 at once). With ``--baseline`` each cell is also run with the search's newer phases
-switched off (``Params`` with ``or_opt=False, kick_after=None``: the solver as it was
+switched off (``Params`` with ``or_opt=False, kick_after=None, walk=False``: the solver as it was
 before them), side by side in the same run. Prints one row per cell (mean and worst gap
 to the BKS over the seeds, per variant) and a summary per size class and budget against
 the targets: mean <= 0.3 % and worst <= 0.8 % at 30 s for n <= 300, mean <= 2 % at 60 s
@@ -27,17 +27,17 @@ from pathlib import Path
 
 os.environ.setdefault("NUMBA_NUM_THREADS", "1")
 
-import numpy as np  # noqa: E402
+import numpy as np
 
-import sprayplan as sp  # noqa: E402
-from sprayplan.io import read_mission  # noqa: E402
-from sprayplan.solvers import memetic  # noqa: E402
+import sprayplan as sp
+from sprayplan.io import read_mission
+from sprayplan.solvers import memetic
 
 sys.path.insert(0, os.path.dirname(__file__))
-from mtsp import default_dir, read_bks  # noqa: E402
+from mtsp import default_dir, read_bks
 
 VARIANTS = {"new": memetic.Params(),
-            "baseline": memetic.Params(or_opt=False, kick_after=None)}
+            "baseline": memetic.Params(or_opt=False, kick_after=None, walk=False)}
 
 
 def _run(task: tuple[str, str, int, float, int, str]) -> tuple[float, float]:

@@ -38,10 +38,23 @@ def test_or_opt_matches_its_twin_and_keeps_the_bookkeeping(n, m, maxlen, k, seed
     routes, lens, pre, rcost, route_of, pos = _arrays(cost, giant, m, rng)
     neigh = neighbour_lists(cost, k)
     before = [list(routes[r, 1 : lens[r] + 1]) for r in range(m)]
+    size = n + 1
+    some = rng.random(size) < 0.3
+    some[0] = False
     for r in range(m):
-        or_opt_route(cost, neigh, routes, lens, pre, rcost, route_of, pos, r, maxlen, 10**6)
+        # from some targets only, then in full
+        active, touched = some.copy(), np.zeros(size, dtype=np.bool_)
+        or_opt_route(cost, neigh, routes, lens, pre, rcost, route_of, pos, r, maxlen, 10**6,
+                     active, touched, False)
+        mid = [int(x) for x in routes[r, 1 : lens[r] + 1]]
+        want, want_touched = ref.or_opt_route(cost, neigh, before[r], maxlen,
+                                              active=np.flatnonzero(some).tolist())
+        assert mid == want and set(np.flatnonzero(touched).tolist()) == want_touched
+        assert not active[routes[r, 1 : lens[r] + 1]].any()  # consumed
+        or_opt_route(cost, neigh, routes, lens, pre, rcost, route_of, pos, r, maxlen, 10**6,
+                     active, touched, True)
         got = [int(x) for x in routes[r, 1 : lens[r] + 1]]
-        assert got == ref.or_opt_route(cost, neigh, before[r], maxlen)
+        assert got == ref.or_opt_route(cost, neigh, mid, maxlen)[0]
         assert sorted(got) == sorted(before[r])
         assert rcost[r] == pytest.approx(route_cost(cost, [0, *got, 0]), rel=1e-12)
         assert rcost[r] <= route_cost(cost, [0, *before[r], 0]) + 1e-9
@@ -56,8 +69,9 @@ def test_with_every_neighbour_no_segment_move_improves_the_result(n, seed):
     cost = np.array(random_mission(rng, n, 1).cost_matrix())
     giant = rng.permutation(n).astype(np.int64) + 1
     routes, lens, pre, rcost, route_of, pos = _arrays(cost, giant, 1, rng)
+    flags = np.zeros(n + 1, dtype=np.bool_)
     or_opt_route(cost, neighbour_lists(cost, n), routes, lens, pre, rcost, route_of, pos, 0,
-                 n, 10**6)
+                 n, 10**6, flags, flags.copy(), True)
     cur = [int(x) for x in routes[0, : n + 2]]
     base = route_cost(cost, cur)
     # every segment, every place, both orientations: none is shorter

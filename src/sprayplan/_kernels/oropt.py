@@ -16,8 +16,10 @@ segment, which goes in right after or right before u:
 Costs must be symmetric (a segment costs the same both ways), as ``mission.cost_matrix``
 is. The route's first node (position 0: the base or an open start) never moves. For each
 pair (u, v) the best of all those moves is made if it shortens the route; targets whose
-links changed are scanned again (don't-look bits) and the search ends on a full pass
-over the route that finds nothing (a local optimum). A shorter route never breaks the makespan or the endurance.
+links changed are scanned again (don't-look bits); a full search ends on a pass over the
+whole route that finds nothing (a local optimum), one from given targets when none of
+them is left (its cost follows the size of the change, not of the route). A shorter
+route never breaks the makespan or the endurance.
 """
 
 from __future__ import annotations
@@ -69,20 +71,28 @@ def _move(routes, lens, r, s, e, q, rev, buf) -> None:
 @njit(cache=True)
 def or_opt_route(cost: np.ndarray, neigh: np.ndarray, routes: np.ndarray, lens: np.ndarray,
                  pre: np.ndarray, rcost: np.ndarray, route_of: np.ndarray, pos: np.ndarray,
-                 r: int, maxlen: int, max_moves: int) -> int:
-    """Improve route r in place by or-3opt moves until none helps (or ``max_moves``);
-    returns the moves made. The arrays are those of ``routes.py``."""
+                 r: int, maxlen: int, max_moves: int, active: np.ndarray, touched: np.ndarray,
+                 full: bool) -> int:
+    """Improve route r in place by or-3opt moves (the arrays are those of ``routes.py``);
+    returns the moves made.
+
+    With ``full``, every target of the route is scanned and the search ends on a full pass
+    that finds nothing (or at ``max_moves``). Otherwise only the targets marked in
+    ``active`` (consumed) and those that moves activate are scanned. Either way the
+    targets whose links a move changed are marked in ``touched``."""
     ln = lens[r]
-    if ln < 3:
-        return 0
     nodes = routes[r, 1 : ln + 1].copy()
-    active = np.zeros(cost.shape[0], dtype=np.bool_)
-    for x in nodes:
-        active[x] = True
+    if ln < 3:
+        for x in nodes:
+            active[x] = False
+        return 0
+    if full:
+        for x in nodes:
+            active[x] = True
+    closing = full
     buf = np.zeros(ln + 2, dtype=np.int64)
     route = routes[r]
     moves = 0
-    full = True  # every target starts active
     while moves < max_moves:
         improved = False
         for u in nodes:
@@ -134,16 +144,19 @@ def or_opt_route(cost: np.ndarray, neigh: np.ndarray, routes: np.ndarray, lens: 
                     for x in ends:
                         if x != 0 and route_of[x] == r:
                             active[x] = True
+                            touched[x] = True
                     moves += 1
                     improved = True
                     if moves >= max_moves:
                         return moves
         if improved:
             full = False
-        elif full:
+        elif full or not closing:
             break
         else:  # end on a full pass without improvement: a local optimum
             full = True
             for x in nodes:
                 active[x] = True
+    for x in nodes:
+        active[x] = False
     return moves

@@ -3,7 +3,7 @@ every candidate route is built as a list and costed from scratch."""
 
 from __future__ import annotations
 
-from collections.abc import Sequence
+from collections.abc import Iterable, Sequence
 
 import numpy as np
 
@@ -26,22 +26,26 @@ def moved(route: Sequence[int], s: int, e: int, q: int, rev: bool) -> list[int]:
 
 
 def or_opt_route(cost: np.ndarray, neigh: np.ndarray, route: Sequence[int], maxlen: int,
-                 start: int = 0) -> list[int]:
+                 start: int = 0, active: Iterable[int] | None = None
+                 ) -> tuple[list[int], set[int]]:
     """The targets of the improved route (``route`` lists the targets only; it starts at
-    ``start`` and ends at the base)."""
+    ``start`` and ends at the base) and the targets whose links moves changed. Without
+    ``active``, the full search; with it, the search from those targets."""
     cur = [start, *route, 0]
     ln = len(route)
+    touched: set[int] = set()
     if ln < 3:
-        return list(route)
+        return list(route), touched
     nodes = list(route)
-    active = set(nodes)
-    full = True
+    closing = active is None
+    todo = set(nodes) if active is None else set(active) & set(nodes)
+    full = closing
     while True:
         improved = False
         for u in nodes:
-            if u not in active:
+            if u not in todo:
                 continue
-            active.discard(u)
+            todo.discard(u)
             for v in (int(x) for x in neigh[u]):
                 if v not in cur[1:-1]:
                     continue
@@ -65,13 +69,15 @@ def or_opt_route(cost: np.ndarray, neigh: np.ndarray, route: Sequence[int], maxl
                     s, e, q, rev = choice
                     ends = {cur[s - 1], cur[e + 1], cur[q], cur[q + 1], cur[s], cur[e]}
                     cur = moved(cur, s, e, q, rev)
-                    active.update(x for x in ends if x != 0 and x != start)
+                    ends -= {0, start}
+                    todo |= ends
+                    touched |= ends
                     improved = True
         if improved:
             full = False
-        elif full:
+        elif full or not closing:
             break
         else:
             full = True
-            active = set(nodes)
-    return cur[1:-1]
+            todo = set(nodes)
+    return cur[1:-1], touched

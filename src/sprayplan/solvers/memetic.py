@@ -73,8 +73,13 @@ class Params:
     or_opt: after each local search, move segments of up to ``or_opt_len`` targets within
         their route (or-3opt, either orientation), then search again while it helps.
     or_opt_len: longest segment of those moves.
+    walk: the ILS keeps a step that does not raise the makespan, even with a longer total,
+        and goes on from there (else it keeps only improvements of the best).
     kick_after: on fields below ``ils_from``, children without a new best after which the
         search alternates them with kicks on the best solution (None: never).
+    kick_every: then one iteration in this many is a batch of kicks (``kick_steps``
+        ruin-and-recreate steps on the best, as the large fields' ILS), the others children.
+    kick_steps: steps per batch of kicks.
     """
 
     population: int = 25
@@ -90,8 +95,11 @@ class Params:
     ils_steps: int = 40
     ils_ruin: tuple[int, int] = (15, 40)
     or_opt: bool = True
+    walk: bool = True
     or_opt_len: int = 100
-    kick_after: int | None = 200
+    kick_after: int | None = 0
+    kick_every: int = 4
+    kick_steps: int = 20
 
     def __post_init__(self) -> None:
         if self.default_patience is not None and self.default_patience < 1:
@@ -99,7 +107,7 @@ class Params:
         if self.kick_after is not None and self.kick_after < 0:
             raise ValueError("memetic: kick_after must be >= 0 or None")
         for name in ("population", "generation", "neighbours", "restart_after", "max_moves",
-                     "or_opt_len"):
+                     "or_opt_len", "kick_every", "kick_steps"):
             if int(getattr(self, name)) < 1:
                 raise ValueError(f"memetic: {name} must be >= 1")
         if not 0 <= self.elite <= self.population:
@@ -196,6 +204,7 @@ class _Search:
         xy = mission.targets[:, :2] - mission.base[None, :2]
         self.angle = np.concatenate([[0.0], np.arctan2(xy[:, 1], xy[:, 0])])
         self.targets = np.arange(1, self.n + 1, dtype=np.int64)
+        self.walk: tuple[np.ndarray, ...] | None = None  # where the ILS walk stands
 
     def halt(self) -> bool:
         """True once the budget is spent (asked inside long local searches)."""
@@ -229,8 +238,8 @@ class _Search:
     def _search(self, routes: np.ndarray, lens: np.ndarray, pre: np.ndarray, rcost: np.ndarray,
                 route_of: np.ndarray, pos: np.ndarray, order: np.ndarray) -> None:
         """The local search to a local optimum (in chunks of moves, so that a long search on
-        a big field still sees the deadline); with ``or_opt``, or-3opt on every route once it
-        stops, and the search again while that moves something."""
+        a big field still sees the deadline); with ``or_opt``, then or-3opt on every route
+        and the two in turn from the targets the other moved, while either moves any."""
         done = 0
         max_moves = self.params.max_moves
         while done < max_moves:
@@ -241,20 +250,42 @@ class _Search:
             if self.halt():
                 return
             if made < step:
-                if not self.params.or_opt:
-                    return
-                more = self._or_opt(routes, lens, pre, rcost, route_of, pos, range(self.m))
-                if more == 0:
-                    return
-                done += more
+                break
+        if self.params.or_opt:
+            arr = (routes, lens, pre, rcost, route_of, pos)
+            self._alternate(arr, order, None)
+
+    def _alternate(self, arr: tuple[np.ndarray, ...], order: np.ndarray,
+                   active: np.ndarray | None) -> None:
+        """Or-3opt (on every route when ``active`` is None, else from its targets), then
+        the local search from the targets it moved, and so on while both move something."""
+        routes, lens, pre, rcost, route_of, pos = arr
+        for _ in range(20):
+            which = range(self.m) if active is None else np.unique(route_of[np.flatnonzero(active)])
+            made, active = self._or_opt(routes, lens, pre, rcost, route_of, pos, which, active)
+            if made == 0 or self.halt():
+                return
+            snap = (routes.copy(), lens.copy())
+            if local_search_active(self.cost, self.neigh, routes, lens, pre, rcost, route_of,
+                                   pos, order, self.limit, self.params.max_moves, active) == 0:
+                return
+            active = self._changed_links(snap, arr)
 
     def _or_opt(self, routes: np.ndarray, lens: np.ndarray, pre: np.ndarray, rcost: np.ndarray,
-                route_of: np.ndarray, pos: np.ndarray, which: Iterable[int]) -> int:
+                route_of: np.ndarray, pos: np.ndarray, which: Iterable[int],
+                active: np.ndarray | None = None) -> tuple[int, np.ndarray]:
+        """Or-3opt on the routes ``which``: in full, or from the targets in ``active``.
+        Returns the moves made and the targets whose links changed."""
         made = 0
+        touched = np.zeros(self.n + 1, dtype=np.bool_)
+        full = active is None
+        if active is None:
+            active = np.zeros(self.n + 1, dtype=np.bool_)
         for r in which:
             made += or_opt_route(self.cost, self.neigh, routes, lens, pre, rcost, route_of, pos,
-                                 int(r), self.params.or_opt_len, self.params.max_moves)
-        return made
+                                 int(r), self.params.or_opt_len, self.params.max_moves, active,
+                                 touched, full)
+        return made, touched
 
     def educate(self, giant: np.ndarray) -> Individual | None:
         value, bounds = split_auto(self.cost, giant, self.m, self.limit)
@@ -395,41 +426,56 @@ class _Search:
         order = self.rng.permutation(self.targets)
         local_search_active(self.cost, self.neigh, routes, lens, pre, rcost, route_of, pos,
                             order, self.limit, self.params.max_moves, active)
-        if self.params.or_opt:
-            # or-3opt on the routes the step changed, then the search from what that moved
-            changed = [r for r in range(self.m) if not np.array_equal(routes[r], cur[0][r])]
-            while changed:
-                snap = routes.copy()
-                if self._or_opt(routes, lens, pre, rcost, route_of, pos, changed) == 0:
-                    break
-                active = np.zeros(self.n + 1, dtype=np.bool_)
-                for r in changed:
-                    if not np.array_equal(routes[r], snap[r]):
-                        active[routes[r, 1 : lens[r] + 1]] = True
-                snap = routes.copy()
-                if local_search_active(self.cost, self.neigh, routes, lens, pre, rcost, route_of,
-                                       pos, order, self.limit, self.params.max_moves,
-                                       active) == 0:
-                    break
-                changed = [r for r in range(self.m) if not np.array_equal(routes[r], snap[r])]
+        if self.params.or_opt:  # or-3opt from the targets whose links the step changed
+            self._alternate(arr, order, self._changed_links(cur, arr))
         return arr
 
-    def ils(self, best: Individual) -> Individual | None:
-        """A batch of ILS steps from ``best``; the better solution if one was found."""
-        cur = self._arrays_of(best)
-        key = (float(cur[3].max()), float(cur[3].sum()))
-        found = False
-        for _ in range(self.params.ils_steps):
+    def _links(self, arr: tuple[np.ndarray, ...]) -> tuple[np.ndarray, np.ndarray]:
+        routes, lens = arr[0], arr[1]
+        succ = np.zeros(self.n + 1, dtype=np.int64)
+        pred = np.zeros(self.n + 1, dtype=np.int64)
+        for r in range(self.m):
+            nodes = routes[r, : lens[r] + 2]
+            succ[nodes[1:-1]] = nodes[2:]
+            pred[nodes[1:-1]] = nodes[:-2]
+        return succ, pred
+
+    def _changed_links(self, old: tuple[np.ndarray, ...], new: tuple[np.ndarray, ...]) -> np.ndarray:
+        """The targets whose predecessor or successor differs between two solutions."""
+        s0, p0 = self._links(old)
+        s1, p1 = self._links(new)
+        out = (s0 != s1) | (p0 != p1)
+        out[0] = False
+        return out
+
+    def ils(self, best: Individual, steps: int) -> Individual | None:
+        """A batch of ILS steps from ``best``; the better solution if one was found.
+
+        With ``walk``, a step is kept when it does not raise the makespan (a longer total
+        is allowed: a walk on the plateau of equal makespans), and the walk goes on from
+        where the last batch left it while that is still as good as ``best``."""
+        start = self._arrays_of(best)
+        key = (float(start[3].max()), float(start[3].sum()))
+        cur = start
+        if self.params.walk and self.walk is not None:
+            if float(self.walk[3].max()) <= key[0] * (1 + 1e-12):
+                cur = self.walk
+        at = float(cur[3].max())
+        found = None
+        for _ in range(steps):
             new = self.ils_step(cur)
             if new is not None:
                 nkey = (float(new[3].max()), float(new[3].sum()))
                 if nkey < key:
-                    cur, key, found = new, nkey, True
+                    key, found = nkey, new
+                if found is new or (self.params.walk and nkey[0] <= at * (1 + 1e-12)):
+                    cur, at = new, nkey[0]
             if self.halt():
                 break
-        if not found:
+        self.walk = cur
+        if found is None:
             return None
-        return self._from_arrays(cur[0], cur[1], cur[3])
+        return self._from_arrays(found[0], found[1], found[3])
 
     def plan(self, ind: Individual) -> Plan:
         return Plan.from_tours(self.mission, [[int(t) - 1 for t in r] for r in ind.routes])
@@ -492,11 +538,13 @@ def run(
     while not stop(best.makespan if best is not None else math.inf):
         iteration += 1
         since_best += 1
-        stalled = params.kick_after is not None and since_best > params.kick_after
-        if (mission.n >= params.ils_from or stalled) and best is not None and iteration % 2 == 0:
-            # large fields, or a population that stopped improving: every other step
-            # kicks the best (ruin and recreate) and keeps what improves it
-            offer(search.ils(best))
+        large = mission.n >= params.ils_from
+        kicks = params.kick_after is not None and since_best >= params.kick_after
+        if best is not None and ((large and iteration % 2 == 0)
+                                 or (not large and kicks and iteration % params.kick_every == 0)):
+            # large fields every other step, smaller ones every kick_every-th (once kicks
+            # are due): ruin-and-recreate steps on the best, which keep what improves it
+            offer(search.ils(best, params.ils_steps if large else params.kick_steps))
         elif init_left > 0 or len(pop) < 2:
             init_left -= 1
             offer(search.educate(search.random_giant()))
