@@ -106,3 +106,16 @@ def test_single_route_reaches_the_brute_force_tsp_optimum():
                        params=Params(kick_after=1))
         validate(result.plan)
         assert result.makespan == pytest.approx(_tsp_optimum(cost, n), rel=1e-9), case
+
+
+def test_new_params_are_checked_and_the_old_search_is_still_there():
+    for bad in (dict(kick_after=-1), dict(kick_every=0), dict(kick_steps=0), dict(or_opt_len=0)):
+        with pytest.raises(ValueError):
+            Params(**bad)
+    mission = random_mission(np.random.default_rng(5), 30, 3)
+    old = Params(or_opt=False, kick_after=None, walk=False)
+    for params in (old, Params()):
+        a = solve(mission, "memetic", stop=MaxIterations(30), seed=2, params=params)
+        b = solve(mission, "memetic", stop=MaxIterations(30), seed=2, params=params)
+        validate(a.plan)
+        assert a.plan.routes == b.plan.routes

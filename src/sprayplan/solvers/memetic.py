@@ -11,6 +11,15 @@ the closest members). The population is trimmed back to ``population`` members w
 reaches ``population + generation``; it restarts from scratch after ``restart_after``
 children without a new best.
 
+After each local search, or-3opt (``_kernels/oropt.py``: a segment of any length moved
+within its route, either way round) and the local search take turns from the targets the
+other moved. Between the children, batches of ruin-and-recreate kicks improve the best
+solution directly (every other iteration on large fields, one in ``kick_every`` on the
+others): a cluster of targets is removed and reinserted cheapest first, then searched
+from the changed links; a step that keeps the makespan is kept even with a longer total
+(a walk along the plateau of equal makespans, which min-max objectives have), and
+whatever beats the best joins the population.
+
 Spray time is folded into the arc costs (``mission.cost_matrix``), so route costs are
 working times exactly; the endurance is a hard limit on every route in the split and in
 every local-search move. Plans are single-sortie, one route per drone (route r flies
