@@ -2,12 +2,12 @@
 
     python benchmarks/bks.py [--instances DIR] [--only a280,mtsp150] [--max-n N]
         [--small-budgets 1,30] [--large-budget 60] [--small-n 300] [--seeds K]
-        [--baseline] [--jobs J]
+        [--large-seeds K2] [--baseline] [--jobs J]
 
 Runs the memetic solver on every ``distance=real``, ``objective=minmax`` row of the BKS
 file (DIR/bks.csv) whose instance file is in DIR: instances of at most ``--small-n``
 targets at each of ``--small-budgets`` seconds, larger ones at ``--large-budget``
-seconds; seeds 0..K-1. Each run is one process on one core (``--jobs`` runs that many
+seconds; seeds 0..K-1 (0..K2-1 for the larger ones). Each run is one process on one core (``--jobs`` runs that many
 at once). With ``--baseline`` each cell is also run with the search's newer phases
 switched off (``Params`` with ``or_opt=False, kick_after=None, walk=False``: the solver as it was
 before them), side by side in the same run. Prints one row per cell (mean and worst gap
@@ -36,6 +36,10 @@ from sprayplan.solvers import memetic
 sys.path.insert(0, os.path.dirname(__file__))
 from mtsp import default_dir, read_bks
 
+# (class, budget) -> (most mean gap %, most gap % of any cell's mean, as said)
+TARGETS = {("n<=300", 30.0): (0.3, 0.8, "mean <= 0.3 %, no cell above 0.8 %"),
+           ("n>300", 60.0): (2.0, 2.0, "every cell <= 2 %"),
+           ("n<=200", 1.0): (1.0, 1.0, "every cell within 1 %")}
 VARIANTS = {"new": memetic.Params(),
             "baseline": memetic.Params(or_opt=False, kick_after=None, walk=False)}
 
@@ -68,6 +72,8 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--small-budgets", default="1,30", help="seconds, for n <= --small-n")
     ap.add_argument("--large-budget", type=float, default=60.0, help="seconds, for larger n")
     ap.add_argument("--seeds", type=int, default=3)
+    ap.add_argument("--large-seeds", type=int, default=None, help="seeds for the larger n "
+                    "(default: --seeds)")
     ap.add_argument("--baseline", action="store_true", help="also run without the new phases")
     ap.add_argument("--jobs", type=int, default=1, help="runs at once, one core each")
     args = ap.parse_args(argv)
@@ -88,16 +94,18 @@ def main(argv: list[str] | None = None) -> int:
         if n > args.max_n:
             continue
         for budget in (small_budgets if n <= args.small_n else [args.large_budget]):
-            cells.append((n, name, m, budget, value))
+            seeds = args.seeds if n <= args.small_n or args.large_seeds is None else args.large_seeds
+            cells.append((n, name, m, budget, value, seeds))
     if not cells:
         print("no instance of the BKS file found in the instance folder; skipping")
         return 0
     cells.sort(key=lambda c: (c[3], c[0], c[1], c[2]))
     variants = ["baseline", "new"] if args.baseline else ["new"]
     tasks = [(str(args.instances), name, m, budget, seed, v)
-             for _n, name, m, budget, _b in cells for v in variants for seed in range(args.seeds)]
+             for _n, name, m, budget, _b, seeds in cells for v in variants for seed in range(seeds)]
     sp.solvers.warm_up("memetic")  # compile once here; workers load the cache
-    print(f"memetic, one core per run, {args.seeds} seed(s), {args.jobs} run(s) at once; "
+    large = "" if args.large_seeds is None else f" ({args.large_seeds} for n > {args.small_n})"
+    print(f"memetic, one core per run, {args.seeds} seed(s){large}, {args.jobs} run(s) at once; "
           f"gaps in % to the BKS (mean over seeds / worst seed)")
     if args.jobs > 1:
         with ProcessPoolExecutor(args.jobs) as pool:
@@ -110,26 +118,29 @@ def main(argv: list[str] | None = None) -> int:
     print(head)
     print("-" * len(head))
     summary: dict[tuple[str, float, str], list[tuple[float, float]]] = {}
-    for n, name, m, budget, value in cells:
+    for n, name, m, budget, value, seeds in cells:
         line = f"{name:<9} {n:>5} {m:>3} {budget:>8g} {value:>10.2f}"
         for v in variants:
-            runs = [got[(str(args.instances), name, m, budget, s, v)] for s in range(args.seeds)]
+            runs = [got[(str(args.instances), name, m, budget, s, v)] for s in range(seeds)]
             gaps = [100 * (ms_ / value - 1) for ms_, _t in runs]
             t_best = float(np.mean([t for _m, t in runs]))
             line += f" {np.mean(gaps):>13.3f} {max(gaps):>14.3f} {t_best:>7.1f}"
             classes = ["n<=200"] if n <= 200 else []
-            classes += ["n<=300"] if n <= 300 else []
-            classes += ["all n"]
+            classes += ["n<=300"] if n <= 300 else ["n>300"]
             for c in classes:
                 summary.setdefault((c, budget, v), []).append((float(np.mean(gaps)), max(gaps)))
         print(line, flush=True)
     print()
     print(f"{'class':<7} {'budget s':>8} {'variant':<9} {'cells':>5} {'mean gap %':>10} "
-          f"{'worst cell mean %':>17} {'worst run %':>11}")
+          f"{'worst cell mean %':>17} {'worst run %':>11}  target")
     for (c, budget, v), rows in sorted(summary.items(), key=lambda kv: (kv[0][1], kv[0][0], kv[0][2])):
         means = [r[0] for r in rows]
-        print(f"{c:<7} {budget:>8g} {v:<9} {len(rows):>5} {np.mean(means):>10.3f} "
-              f"{max(means):>17.3f} {max(r[1] for r in rows):>11.3f}")
+        mean, worst = float(np.mean(means)), max(means)
+        goal = TARGETS.get((c, budget))
+        verdict = "" if goal is None else (
+            f"{goal[2]}: {'met' if mean <= goal[0] and worst <= goal[1] else 'missed'}")
+        print(f"{c:<7} {budget:>8g} {v:<9} {len(rows):>5} {mean:>10.3f} "
+              f"{worst:>17.3f} {max(r[1] for r in rows):>11.3f}  {verdict}")
     return 0
 
 
