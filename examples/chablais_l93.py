@@ -25,8 +25,11 @@ import numpy as np
 from pyproj import Transformer
 
 import sprayplan as sp
-from sprayplan.export import ExportOptions, write_exports
+from sprayplan.export import ExportOptions
+from sprayplan.formats import write_exports
 from sprayplan.io import read_mission, write_plan_json
+from sprayplan.options import MissionOptions
+from sprayplan.report import summary_table
 
 HERE = Path(__file__).resolve().parent
 # ../shared next to the repository (also two levels up, for a git worktree in a subfolder)
@@ -55,8 +58,9 @@ def main() -> int:
     print(f"base: x={base_x}, y={base_y} (EPSG:2154) = lat {lat:.7f}, lon {lon:.7f}, "
           f"alt {base_alt} m AMSL")
 
-    mission = read_mission(data, crs="EPSG:2154", columns=COLUMNS, base=(lat, lon, base_alt),
-                           drones=args.drones, speed=3.0, spray_time=3.0)
+    mission = read_mission(data, MissionOptions(crs="EPSG:2154", columns=COLUMNS,
+                                                base=(lat, lon, base_alt), drones=args.drones,
+                                                speed=3.0, spray_time=3.0))
     assert mission.heights is not None and mission.geo is not None
     crowns = mission.geo.to_geodetic(mission.targets)[:, 2]
     print(f"{mission.n} trees, crown tops {crowns.min():.1f}-{crowns.max():.1f} m AMSL; spray "
@@ -64,7 +68,7 @@ def main() -> int:
           f"{mission.heights.clearance} m above the crowns under each leg")
 
     result = sp.solve(mission, "greedy", seed=0)
-    print(result.summary())
+    print(summary_table(result))
     straight = mission.replace(heights=None)
     t_straight = sp.Plan(straight, result.plan.routes).metrics.makespan
     print(f"the same routes with straight 3D legs (no clearance): makespan {t_straight:.1f} s; "
