@@ -10,9 +10,6 @@ from __future__ import annotations
 
 import json
 import os
-import socket
-import subprocess
-import sys
 import time
 from collections.abc import Iterator
 from pathlib import Path
@@ -42,6 +39,8 @@ expect = playwright_api.expect
 from sprayplan import validate  # noqa: E402
 from sprayplan.io import plan_from_dict  # noqa: E402
 
+from .web_cases import served  # noqa: E402
+
 CSV = "id,x,y,z,spray_time\n" + "\n".join(
     f"T{i},{x},{y},{z},{s}" for i, (x, y, z, s) in enumerate([
         (5, 10, 2, 1), (12, 14, 3, 2), (-8, 9, 2.5, 1), (-15, 20, 2, 1.5), (2, 25, 3, 1),
@@ -50,44 +49,10 @@ CSV = "id,x,y,z,spray_time\n" + "\n".join(
     ])) + "\n"
 
 
-def free_port() -> int:
-    with socket.socket() as s:
-        s.bind(("127.0.0.1", 0))
-        return int(s.getsockname()[1])
-
-
 @pytest.fixture(scope="module")
 def server(tmp_path_factory: pytest.TempPathFactory) -> Iterator[str]:
-    tmp = tmp_path_factory.mktemp("browser")
-    port = free_port()
-    env = dict(os.environ)
-    src = str(Path(__file__).resolve().parents[1] / "src")
-    env["PYTHONPATH"] = os.pathsep.join([src, env.get("PYTHONPATH", "")]).rstrip(os.pathsep)
-    log = open(tmp / "server.log", "w+")
-    proc = subprocess.Popen(
-        [sys.executable, "-m", "sprayplan.cli", "serve", "--port", str(port),
-         "--db", str(tmp / "web.db"), "--workers", "1", "--quiet"],
-        stdout=log, stderr=subprocess.STDOUT, env=env,
-    )
-    url = f"http://127.0.0.1:{port}"
-    deadline = time.monotonic() + 60
-    while True:
-        try:
-            if httpx.get(url + "/api/health", timeout=1).status_code == 200:
-                break
-        except httpx.HTTPError:
-            pass
-        if proc.poll() is not None or time.monotonic() > deadline:
-            log.seek(0)
-            pytest.fail(f"sprayplan serve did not start: {log.read()}")
-        time.sleep(0.1)
-    yield url
-    proc.terminate()
-    try:
-        proc.wait(timeout=30)
-    except subprocess.TimeoutExpired:
-        proc.kill()
-    log.close()
+    with served(tmp_path_factory.mktemp("browser")) as url:
+        yield url
 
 
 @pytest.fixture(scope="module")
@@ -120,20 +85,8 @@ def drawn_drones(page) -> list[int]:
 
 def test_upload_plan_draw_download_fail(server: str, browser, tmp_path: Path) -> None:
     ARTIFACTS.mkdir(exist_ok=True)
-    context = browser.new_context(accept_downloads=True, viewport={"width": 1400, "height": 1000})
-    outside: list[str] = []
-
-    def only_local(route) -> None:
-        if route.request.url.startswith(server):
-            route.continue_()
-        else:
-            outside.append(route.request.url)
-            route.abort()
-
-    context.route("**/*", only_local)
-    page = context.new_page()
-    errors: list[str] = []
-    page.on("pageerror", lambda e: errors.append(str(e)))
+    context, page, outside, errors = local_page(browser, server, allow=(), accept_downloads=True,
+                                                viewport={"width": 1400, "height": 1000})
     requested: list[str] = []
     page.on("request", lambda r: requested.append(r.url))
     page.goto(server + "/")
@@ -147,13 +100,7 @@ def test_upload_plan_draw_download_fail(server: str, browser, tmp_path: Path) ->
     page.wait_for_selector("#upload-error:not([hidden])")
     assert "row 3" in page.inner_text("#upload-error") and "'y'" in page.inner_text("#upload-error")
 
-    trees = tmp_path / "trees.csv"
-    trees.write_text(CSV)
-    page.set_input_files("#file", str(trees))
-    page.fill("#base", "0,0,0")
-    page.fill("#drones", "3")
-    page.fill("#speed", "2")
-    page.click("#upload")
+    upload_form(page, tmp_path / "trees.csv", CSV, base="0,0,0", drones="3", speed="2")
     expect(page.locator("#mission-info")).to_contain_text("12 trees")
     assert page.locator("#map circle.target").count() == 12
     assert page.locator("#map rect.base").count() == 1
@@ -233,12 +180,8 @@ def test_upload_plan_draw_download_fail(server: str, browser, tmp_path: Path) ->
 def test_preset_fleet_draws_each_sortie(server: str, browser, tmp_path: Path) -> None:
     """A DJI T40 fleet with 12 L per tree: 40 L tanks, so each drone flies several sorties;
     the map draws each with its own dash pattern and the sortie table lists them."""
-    context = browser.new_context(viewport={"width": 1400, "height": 1100})
-    context.route("**/*", lambda route: route.continue_() if route.request.url.startswith(server)
-                  else route.abort())
-    page = context.new_page()
-    errors: list[str] = []
-    page.on("pageerror", lambda e: errors.append(str(e)))
+    context, page, _outside, errors = local_page(browser, server, allow=(),
+                                                 viewport={"width": 1400, "height": 1100})
     page.goto(server + "/")
     page.wait_for_selector("body[data-ready='1']")
     keys = [page.locator("#preset option").nth(i).get_attribute("value")
@@ -248,14 +191,8 @@ def test_preset_fleet_draws_each_sortie(server: str, browser, tmp_path: Path) ->
     page.select_option("#preset", "t40")
     assert page.input_value("#tank") == "40" and page.input_value("#speed") == "7"
     assert "T40" in page.inner_text("#preset-info")
-    trees = tmp_path / "trees.csv"
-    trees.write_text(CSV)
-    page.set_input_files("#file", str(trees))
-    page.fill("#base", "0,0,0")
-    page.fill("#drones", "2")
-    page.fill("#dose", "12")
-    page.fill("#swap-time", "75")
-    page.click("#upload")
+    upload_form(page, tmp_path / "trees.csv", CSV, base="0,0,0", drones="2", dose="12",
+                swap_time="75")
     expect(page.locator("#mission-info")).to_contain_text("2 × DJI Agras T40")
     assert page.input_value("#preset") == "t40" and page.input_value("#dose") == "12"
     page.select_option("#method", "greedy")
@@ -318,19 +255,11 @@ def test_geo_csv_to_downloaded_qgc_plan(server: str, browser, tmp_path: Path) ->
 
     from .geo_data import base_latlon, latlon_csv, survey
 
-    context = browser.new_context(accept_downloads=True)
-    context.route("**/*", lambda route: route.continue_() if route.request.url.startswith(server)
-                  else route.abort())
-    page = context.new_page()
+    context, page, _outside, _errors = local_page(browser, server, allow=(), accept_downloads=True)
     page.goto(server + "/")
     page.wait_for_selector("body[data-ready='1']")
-    trees = tmp_path / "orchard.csv"
-    trees.write_text(latlon_csv(survey(15, seed=5)))
-    page.set_input_files("#file", str(trees))
-    page.fill("#base", ",".join(f"{v:.9f}" for v in base_latlon()))
-    page.fill("#drones", "2")
-    page.fill("#speed", "3")
-    page.click("#upload")
+    upload_form(page, tmp_path / "orchard.csv", latlon_csv(survey(15, seed=5)),
+                base=",".join(f"{v:.9f}" for v in base_latlon()), drones="2", speed="3")
     expect(page.locator("#mission-info")).to_contain_text("15 trees")
     page.select_option("#method", "greedy")
     page.click("#plan")
@@ -351,13 +280,24 @@ def test_geo_csv_to_downloaded_qgc_plan(server: str, browser, tmp_path: Path) ->
     context.close()
 
 
-def local_page(browser, server: str, **context_args):
-    """A page that may reach only the server: every other request is recorded and refused."""
+def upload_form(page, path: Path, text: str, **fields: str) -> None:
+    """Upload ``text`` as the file ``path`` through the page's form, after filling each of
+    ``fields`` (the input's id, ``_`` for ``-``) with its value."""
+    path.write_text(text)
+    page.set_input_files("#file", str(path))
+    for key, value in fields.items():
+        page.fill(f"#{key.replace('_', '-')}", value)
+    page.click("#upload")
+
+
+def local_page(browser, server: str, allow: tuple[str, ...] = ("blob:", "data:"), **context_args):
+    """A page that may reach only the server (and URLs starting with one of ``allow``): every
+    other request is recorded and refused. Returns (context, page, refused URLs, page errors)."""
     context = browser.new_context(**context_args)
     outside: list[str] = []
 
     def only_local(route) -> None:
-        if route.request.url.startswith(server) or route.request.url.startswith(("blob:", "data:")):
+        if route.request.url.startswith((server, *allow)):
             route.continue_()
         else:
             outside.append(route.request.url)

@@ -14,7 +14,8 @@ a waypoint is followed by one at the same place, or the base at the end). A leg 
 of the mission's nodes takes the motion model's leg time (``Mission.leg_time``, which under
 the vehicle model is the flight controller's stop-to-stop profile with take-off and end
 phases); a leg started from a point in the air (after LOITER) takes ``Drone.travel_time``,
-as the simulator's legs from a point do. The time is spread along the leg's corners in
+as the simulator's legs from a point do; an RTL from a point in the air takes the
+motion model's RTL time from there (``fleet_view.rtl_time``). The time is spread along the leg's corners in
 proportion to their length, and every corner is reported reached. A waypoint hold lasts the
 whole seconds ArduCopter keeps (``motion.flown_hold``). Battery: seconds of endurance,
 drained in the air at ``Faults.drain`` per second, reported in percent; it is swapped
@@ -31,7 +32,9 @@ returns home, as ArduPilot's GCS failsafe FS_GCS_ENABLE=1 does, sprayer off), a 
 uploads (MISSION_ACK with MAV_MISSION_DENIED).
 
 The emulator also keeps the physical truth, ``sprays``: every hold completed at a spray
-point with the sprayer on, so tests can compare it with what the ground station believed.
+point with the sprayer on, so tests can compare it with what the ground station believed,
+and ``uploads``: for each mission accepted, whether it was in the air, the item it was
+flying and the first item the new mission changed.
 """
 
 from __future__ import annotations
@@ -87,6 +90,17 @@ class _Upload:
     items: list[Any] = field(default_factory=list)
 
 
+def _first_change(old: list[Any], new: list[Any]) -> int | None:
+    """The first sequence number (home, item 0, left out) where two missions differ, or
+    None when they are the same."""
+    fields = ("frame", "command", "param1", "param2", "param3", "param4", "x", "y", "z")
+    for s in range(1, max(len(old), len(new))):
+        if s >= len(old) or s >= len(new) \
+                or any(getattr(old[s], f) != getattr(new[s], f) for f in fields):
+            return s
+    return None
+
+
 class EmulatedVehicle:
     """One emulated copter; drone ``drone`` of ``mission`` (system id drone + 1)."""
 
@@ -120,6 +134,10 @@ class EmulatedVehicle:
         self.upload: _Upload | None = None
         self.sprays: list[tuple[int, float, float]] = []  # (target, t0, t1) sprayed for real
         self.landings: list[tuple[float, float]] = []  # (time, battery seconds left)
+        # each mission accepted: (time, in the air, current item, first item it changed)
+        self.uploads: list[tuple[float, bool, int, int | None]] = []
+        # battery seconds an RTL straight after the battery drop would land with
+        self.after_drop: tuple[float, float] | None = None  # (drop time, seconds)
         self.armed_ever = False
         self._drop_done = False
         self._last_command: tuple[int, float, float] | None = None
@@ -376,8 +394,24 @@ class EmulatedVehicle:
             self.servo[ch] = 1100
         if self.landed:
             return
-        dur = float(self.d.travel_time(self.pos, self.fp[0]))
-        self.leg = _Leg([t, t + dur], [self.pos.copy(), self.fp[0].copy()], [None, -1], "land")
+        # the flight controller's RTL from rest here: climb, fly home, (loiter,) land
+        dur = fv.rtl_time(self.mission, self.k, self.pos)
+        base = self.fp[0]
+        top = self.pos[2]
+        if self.d.vehicle is not None and self.d.flies_vehicle:
+            top = base[2] + float(motion_model.rtl_altitude(
+                self.d.vehicle, float(np.hypot(*(self.pos[:2] - base[:2]))),
+                float(self.pos[2] - base[2])))
+        up = np.array([self.pos[0], self.pos[1], top])
+        over = np.array([base[0], base[1], top])
+        corners = [self.pos.copy(), up, over, base.copy()]
+        lengths = [float(self.d.travel_time(corners[i - 1], corners[i])) for i in range(1, 4)]
+        total = sum(lengths)
+        ts = [t]
+        for ln in lengths:
+            ts.append(ts[-1] + (dur * ln / total if total > 0 else 0.0))
+        ts[-1] = t + dur
+        self.leg = _Leg(ts, corners, [None, None, None, -1], "land")
         self.from_point = False
 
     def set_mode(self, t: float, mode: int) -> None:
@@ -427,6 +461,8 @@ class EmulatedVehicle:
             if len(up.items) < up.count:
                 self._send("mission_request_int_send", 255, 0, len(up.items))
             else:
+                self.uploads.append((t, not self.landed, self.cur,
+                                     _first_change(self.items, up.items)))
                 self.items = up.items
                 self.upload = None
                 self.cur = 0 if self.landed else self.cur
@@ -500,6 +536,9 @@ class EmulatedVehicle:
             self._drop_done = True
             if math.isfinite(self.endurance):
                 self.battery -= f.battery_drop[1] / 100.0 * self.endurance
+            if not self.landed:  # what an RTL at once would leave on landing
+                self.after_drop = (f.battery_drop[0], self.battery
+                                   - fv.rtl_time(self.mission, self.k, self.pos))
             self._text(f.battery_drop[0], ML.MAV_SEVERITY_WARNING, "Battery cell failure")
         if f.crash_at is not None and not self.crashed and t >= f.crash_at:
             self._advance_to(f.crash_at)
@@ -589,6 +628,8 @@ class VehicleRecord:
     sprays: list[tuple[int, float, float]]  # (target, t0, t1)
     landings: list[tuple[float, float]]  # (time, battery seconds left)
     armed_ever: bool
+    uploads: list[tuple[float, bool, int, int | None]] = field(default_factory=list)
+    after_drop: tuple[float, float] | None = None  # (drop time, left by an RTL at the drop)
 
 
 def _serve(mission: Mission, ports: list[int], faults: list[Faults], scale: float,
@@ -599,7 +640,8 @@ def _serve(mission: Mission, ports: list[int], faults: list[Faults], scale: floa
     fleet = EmulatorFleet(vehicles, clock, period)
     fleet._stop = stop
     fleet._run()
-    out.send([VehicleRecord(v.k, v.sprays, v.landings, v.armed_ever) for v in vehicles])
+    out.send([VehicleRecord(v.k, v.sprays, v.landings, v.armed_ever, v.uploads, v.after_drop)
+              for v in vehicles])
     out.close()
     for v in vehicles:
         v.close()

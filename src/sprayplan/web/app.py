@@ -26,6 +26,7 @@ from ..errors import InfeasibleError, InputError
 from . import backgrounds, info, missions, pages, plans
 from .jobs import Runner
 from .limits import BodyLimit, JsonDepthLimit, Limits
+from .live import router as live_router
 from .schemas import ApiError, error_response, field_name, responses
 from .security import Guard, HostCheck, SecurityHeaders, Tokens
 from .state import WebState
@@ -104,6 +105,7 @@ def create_app(
     for area in ROUTERS:
         api.include_router(area.router(web))
     app.include_router(api)
+    app.include_router(live_router, responses=responses(400, 401, 403, 404, 422))
     app.include_router(pages.router(web))
     pages.mount_static(app)
     return app
