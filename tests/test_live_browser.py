@@ -6,9 +6,6 @@ a re-plan draws the drone's new trees, the end shows the verdict."""
 from __future__ import annotations
 
 import os
-import subprocess
-import sys
-import time
 from collections.abc import Iterator
 from pathlib import Path
 
@@ -28,40 +25,14 @@ expect = playwright_api.expect
 from sprayplan.live.feed import LiveFeed  # noqa: E402
 from sprayplan.mission import Mission  # noqa: E402
 
-from .web_cases import free_port  # noqa: E402
+from .web_cases import served as serve  # noqa: E402
 
 
 @pytest.fixture()
 def served(tmp_path: Path) -> Iterator[tuple[str, Path]]:
     feed = tmp_path / "fly" / "live.jsonl"
-    port = free_port()
-    env = dict(os.environ)
-    src = str(Path(__file__).resolve().parents[1] / "src")
-    env["PYTHONPATH"] = os.pathsep.join([src, env.get("PYTHONPATH", "")]).rstrip(os.pathsep)
-    log = open(tmp_path / "server.log", "w+")
-    proc = subprocess.Popen(
-        [sys.executable, "-m", "sprayplan.cli", "serve", "--port", str(port), "--db",
-         str(tmp_path / "web.db"), "--workers", "1", "--quiet", "--live", str(feed)],
-        stdout=log, stderr=subprocess.STDOUT, env=env)
-    url = f"http://127.0.0.1:{port}"
-    deadline = time.monotonic() + 60
-    while True:
-        try:
-            if httpx.get(url + "/api/health", timeout=1).status_code == 200:
-                break
-        except httpx.HTTPError:
-            pass
-        if proc.poll() is not None or time.monotonic() > deadline:
-            log.seek(0)
-            pytest.fail(f"sprayplan serve did not start: {log.read()}")
-        time.sleep(0.1)
-    yield url, feed
-    proc.terminate()
-    try:
-        proc.wait(timeout=30)
-    except subprocess.TimeoutExpired:
-        proc.kill()
-    log.close()
+    with serve(tmp_path, "--live", str(feed)) as url:
+        yield url, feed
 
 
 def test_the_map_follows_a_flight(served: tuple[str, Path]) -> None:

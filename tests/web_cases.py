@@ -46,9 +46,10 @@ def free_port() -> int:
 
 
 @contextmanager
-def served(tmp: Path) -> Iterator[str]:
-    """``sprayplan serve`` (this checkout's code, one worker, its database in ``tmp``) on a
-    free loopback port: its URL once /api/health answers; stopped on exit."""
+def served(tmp: Path, *extra: str) -> Iterator[str]:
+    """``sprayplan serve`` (this checkout's code, one worker, its database in ``tmp``, then
+    ``extra`` options) on a free loopback port: its URL once /api/health answers; stopped
+    on exit."""
     import httpx
 
     port = free_port()
@@ -58,7 +59,7 @@ def served(tmp: Path) -> Iterator[str]:
     log = open(tmp / "server.log", "w+")
     proc = subprocess.Popen(
         [sys.executable, "-m", "sprayplan.cli", "serve", "--port", str(port),
-         "--db", str(tmp / "web.db"), "--workers", "1", "--quiet"],
+         "--db", str(tmp / "web.db"), "--workers", "1", "--quiet", *extra],
         stdout=log, stderr=subprocess.STDOUT, env=env,
     )
     url = f"http://127.0.0.1:{port}"
