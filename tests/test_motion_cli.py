@@ -89,7 +89,7 @@ WPL = "QGC WPL 110\n0\t1\t0\t16\t0\t0\t0\t0\t46.2791\t6.564\t1359\t1\n"
     ("bad.waypoints", WPL + "1\t0\t3\t22\t0\t0\t0\t0\t0\t0\t5\t1\n2\t0\t2\t177\t1\t3\t0\t0\t0\t0\t0\t1\n",
      "row 4, field 'command': DO_JUMP"),
     ("bad.waypoints", WPL + "1\t0\t3\t16\t0\t0\t0\t0\t46.2\t6.5\t5\t1\n", "before NAV_TAKEOFF"),
-    ("bad.plan", '{"mission": {"items": [}', "bad.plan, row 1: not JSON"),
+    ("bad.plan", '{"mission": {"items": [}', "bad.plan, row 1: not valid JSON"),
     ("bad.plan", '{"mission": {"plannedHomePosition": [1, 2], "items": []}}', "plannedHomePosition"),
     ("bad.plan", '{"mission": {"plannedHomePosition": [46, 6, 0], "items": [{"type": "ComplexItem"}]}}',
      "row 1, field 'type': unsupported item type"),

@@ -3,13 +3,13 @@
 from __future__ import annotations
 
 import argparse
-import json
 import sys
 import threading
 from pathlib import Path
 from typing import Any
 
 from ..errors import InputError, Option
+from ..structured import load_data
 
 
 def _vehicle(text: str) -> tuple[int, str]:
@@ -25,10 +25,7 @@ def parse_vehicles_file(text: str, file: str) -> dict[int, str]:
     numbered from 1), or lines ``1 udp:127.0.0.1:14550`` (``#`` starts a comment)."""
     out: dict[int, str] = {}
     if text.lstrip().startswith("{"):
-        try:
-            data = json.loads(text)
-        except json.JSONDecodeError as e:
-            raise InputError(f"not valid JSON: {e.msg}", file=file, row=e.lineno) from None
+        data = load_data(text, file)
         table = data.get("vehicles") if isinstance(data, dict) else None
         if not isinstance(table, dict):
             raise InputError('expected {"vehicles": {"1": "udp:HOST:PORT", ...}}', file=file,

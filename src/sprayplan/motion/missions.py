@@ -7,13 +7,13 @@ naming the file, the line (WPL) or item (``.plan``) and the field.
 
 from __future__ import annotations
 
-import json
 import os
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
 from ..errors import InputError
+from ..structured import load_data
 from .params import finite_number
 
 # MAVLink command numbers (common.xml) that the estimate knows
@@ -107,10 +107,7 @@ def parse_wpl(text: str, file: str = "<mission>") -> MissionFile:
 
 def parse_plan(text: str, file: str = "<mission>") -> MissionFile:
     """Parse a QGroundControl ``.plan`` (JSON): ``mission.plannedHomePosition`` and ``SimpleItem``s."""
-    try:
-        doc = json.loads(text)
-    except json.JSONDecodeError as e:
-        raise InputError(f"not JSON: {e.msg}", file=file, row=e.lineno) from None
+    doc = load_data(text, file)
     mission = doc.get("mission") if isinstance(doc, dict) else None
     if not isinstance(mission, dict):
         raise InputError("no 'mission' object", file=file, field="mission")
