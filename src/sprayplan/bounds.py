@@ -325,7 +325,7 @@ def bounds(mission: Mission, deadline: float | None = None) -> dict[str, float]:
         work = total_work_bound(out, mission)
         out["multi_sortie"] = multi_sortie_bound(mission, work)
         out["fleet_capacity"] = fleet_capacity_bound(mission, work)
-        if mission.uniform_fleet and mission.n > 16:  # radial sorties bound (16 neighbours)
+        if mission.uniform_fleet and mission.n >= 2:  # radial sorties bound (a neighbour each)
             from .large.bound import large_lower_bound
 
             out["sorties"] = large_lower_bound(mission)
