@@ -161,7 +161,10 @@ def test_every_solver_gives_valid_multi_sortie_vehicle_plans(method, heights):
     for k, r in enumerate(plan.routes):  # each sortie within its battery, by the flown times
         for s, sortie in enumerate(r.sorties):
             nodes = [0, *[t + 1 for t in sortie], 0]
-            hi = sum(own.leg(k, a, b)[1] for a, b in zip(nodes[:-1], nodes[1:], strict=True))
+            hi, course = 0.0, None
+            for a, b in zip(nodes[:-1], nodes[1:], strict=True):  # with the real turns
+                turn, course = own.turn(k, course, a, b)
+                hi += own.leg(k, a, b)[1] + turn
             hold = sum(own.hold(m.drones[k], float(m.spray_time[t])) for t in sortie)
             assert plan.metrics.sortie_times[k][s] <= hi + hold + 1e-9
             assert plan.metrics.sortie_times[k][s] <= m.drones[k].sortie_limit + 1e-9

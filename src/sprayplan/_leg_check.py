@@ -22,8 +22,10 @@ data, so a bug in the planner's leg times shows up as a disagreement.
   leg times are intervals (lo, hi). The planner takes a transit leg's corners from a table
   the model documents as within ``TABLE_SLACK`` s of the exact value, so such a leg's
   interval is widened by that much per corner. Every leg that moves horizontally adds the
-  per-stop delay and the turn delay of a 90° turn (the route round a stop is not known to a
-  cost matrix). Take-off, RTL (with its cone-limited altitude and
+  per-stop delay and the turn delay of its own heading change (``turn``: the angle between
+  this leg's ground track and the last one that moved horizontally, from the dot product of
+  the two; the first leg after a take-off, whose heading before is unknown, and any leg when
+  the route is not given, count 90°; a straight-leg return ends in RTL or LAND, no turn). Take-off, RTL (with its cone-limited altitude and
   loiter), LAND, the landing and the whole-second holds follow the model's documented
   formulas (``sprayplan.motion`` package docstring).
 """
@@ -41,6 +43,7 @@ TIE = 1e-9  # relative margin on the corner limits (see the module docstring)
 TABLE_SLACK = 0.1  # s per transit corner: the model's stated accuracy of its corner table
 MEAN_TURN = 90.0  # degrees
 MIN_LENGTH = 1e-9  # m: shorter moves take no time
+HORIZONTAL = 1e-6  # m: a shorter ground track is a vertical leg (no turn)
 RTL_CONE_SLOPE = 3.0
 RTL_MIN_CLIMB = 2.5
 
@@ -370,6 +373,26 @@ class LegTimes:
         if drone.motion != "vehicle":
             return tau
         return float(min(max(math.floor(tau + 1e-9), 0), 65535))
+
+    def turn(self, k: int, before: tuple[float, float] | None, a: int, b: int
+             ) -> tuple[float, tuple[float, float] | None]:
+        """(seconds leg a -> b of drone ``k`` takes beyond its 90° figure, the ground
+        direction after it) when the drone arrives at a flying ``before`` (a unit vector
+        east, north; None: unknown). A leg from the base starts with a take-off: unknown."""
+        drone = self.mission.drones[k]
+        pa, pb = self.geo.nodes[a], self.geo.nodes[b]
+        ex, ny = float(pb[0] - pa[0]), float(pb[1] - pa[1])
+        length = math.sqrt(ex * ex + ny * ny)
+        if a == 0:
+            before = None
+        if length <= HORIZONTAL:
+            return 0.0, before
+        here = (ex / length, ny / length)
+        if drone.motion != "vehicle" or before is None or (self.straight and b == 0):
+            return 0.0, here
+        cos = max(-1.0, min(1.0, before[0] * here[0] + before[1] * here[1]))
+        angle = math.degrees(math.acos(cos))
+        return drone.vehicle.SPRAYPLAN_TURN_DELAY * (angle - MEAN_TURN) / 180.0, here
 
     def leg(self, k: int, a: int, b: int) -> tuple[float, float]:
         """Seconds drone ``k`` takes from node a to node b (0 = the base), as (lo, hi)."""

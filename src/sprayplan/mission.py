@@ -25,6 +25,7 @@ from typing import Any, TypeVar
 import numpy as np
 
 from . import motion as vehicle_motion
+from .motion import turns as vehicle_turns
 from .errors import InfeasibleError, InputError, Option
 from .fleet import Drone
 from .geo import GeoRef
@@ -373,6 +374,74 @@ class Mission:
             out[inner] = self.leg_time(drone, i[inner], j[inner])
         return out
 
+    def turn_extra(self, drone: int, nodes: Sequence[int] | np.ndarray,
+                   heading: float | None = None) -> tuple[np.ndarray, float | None]:
+        """Seconds each leg of the path ``nodes`` takes beyond its ``leg_time``, and the
+        heading after it (degrees from north; None when not known).
+
+        ``leg_time`` charges every stop the mean turn, 90° (a matrix knows no route); along
+        a known path the vehicle model charges the real heading change at each stop
+        (``sprayplan.motion.turns``, the estimate's convention: a take-off forgets the
+        heading, vertical legs keep it, a straight-leg return ends in RTL or LAND, which has
+        no turn). ``heading`` is the heading the drone arrives at ``nodes[0]`` with. All
+        zeros under the paper's model.
+        """
+        nodes = np.asarray(nodes, dtype=np.int64)
+        k = max(len(nodes) - 1, 0)
+        extra = np.zeros(k)
+        d = self.drones[drone]
+        if k == 0 or not d.flies_vehicle:
+            return extra, heading
+        p = d.vehicle
+        assert p is not None
+        a, b = nodes[:-1], nodes[1:]
+        dxy = np.diff(self.flight_points[nodes, :2], axis=0)
+        cuts = sorted({0, k, *np.flatnonzero(a == 0).tolist()})  # a take-off starts anew
+        h = heading
+        for lo, hi in zip(cuts[:-1], cuts[1:]):
+            turns, h = vehicle_turns.path_turns(dxy[lo:hi, 0], dxy[lo:hi, 1],
+                                                None if a[lo] == 0 else h)
+            extra[lo:hi] = vehicle_turns.turn_extra(p, turns)
+        if self.heights is None:  # RTL / LAND from the last spray point: no stop, no turn
+            extra[(b == 0) & (a != 0)] = 0.0
+        extra[a == b] = 0.0
+        return extra, h
+
+    def route_leg_times(self, drone: int, nodes: Sequence[int] | np.ndarray,
+                        heading: float | None = None) -> np.ndarray:
+        """THE time of each leg of a known path (node ids, 0 = base): ``leg_times`` plus
+        the real turn at each stop (``turn_extra``). Plan metrics, schedules, the
+        simulator and the exports' time checks use it; it is what the vehicle flies."""
+        nodes = np.asarray(nodes, dtype=np.int64)
+        t = np.asarray(self.leg_times(drone, nodes[:-1], nodes[1:]), dtype=np.float64)
+        return t + self.turn_extra(drone, nodes, heading)[0]
+
+    def turn_saving(self, drone: int = 0) -> tuple[float, float]:
+        """(between targets, target to base): the most a leg can take below ``leg_time``
+        along a route (a stop left straight ahead, 0°; the first leg of a sortie has no
+        known turn, and a straight-leg return none at all). Lower bounds subtract it."""
+        d = self.drones[drone]
+        if not d.flies_vehicle:
+            return 0.0, 0.0
+        assert d.vehicle is not None
+        s = vehicle_turns.max_saving(d.vehicle)
+        return s, (0.0 if self.heights is None else s)
+
+    def turn_savings(self, drone: int, i: np.ndarray | None = None,
+                     j: np.ndarray | None = None) -> np.ndarray:
+        """``turn_saving`` per leg i -> j (node ids, broadcast; both None: the full matrix);
+        0 where the leg has no turn term."""
+        inner, home = self.turn_saving(drone)
+        if i is None and j is None:
+            idx = np.arange(self.n + 1)
+            a, b = np.broadcast_arrays(idx[:, None], idx[None, :])
+        else:
+            a, b = np.broadcast_arrays(np.asarray(i, dtype=np.int64), np.asarray(j, dtype=np.int64))
+        p = self.flight_points
+        moving = np.hypot(p[b, 0] - p[a, 0], p[b, 1] - p[a, 1]) > vehicle_turns.HORIZONTAL_EPS
+        s = np.where(moving, np.where(b == 0, home, inner), 0.0)
+        return np.asarray(np.where(a == 0, 0.0, s))
+
     def time_matrix(self, drone: int = 0) -> np.ndarray:
         """Flight time in seconds between nodes (0 = base), shape (n + 1, n + 1), no spray time."""
         return self._cached(("time", self.drones[drone].motion_key),
@@ -433,7 +502,8 @@ class Mission:
         min(t, t^T) under the vehicle model. Lower bounds use it."""
         d = self.drones[drone]
         t = np.asarray(self.time_matrix(drone))
-        if d.flies_vehicle:
+        if d.flies_vehicle:  # less the most a known turn can save on each leg
+            t = t - self.turn_savings(drone)
             return np.minimum(t, t.T)
         return 0.5 * (t + t.T) if d.vertical_model else t
 
@@ -451,7 +521,14 @@ class Mission:
         """Working time of a sortie to each single target and back, shape (n,)."""
         idx = np.arange(1, self.n + 1)
         zero = np.zeros_like(idx)
-        return self.leg_times(drone, zero, idx) + self.leg_times(drone, idx, zero) + self.hold_time
+        out = self.leg_times(drone, zero, idx) + self.leg_times(drone, idx, zero) + self.hold_time
+        d = self.drones[drone]
+        if d.flies_vehicle and self.heights is not None:  # the return turns back: 180°
+            assert d.vehicle is not None
+            p = self.flight_points
+            back = np.hypot(p[1:, 0] - p[0, 0], p[1:, 1] - p[0, 1]) > vehicle_turns.HORIZONTAL_EPS
+            out = out + np.where(back, vehicle_turns.turn_extra(d.vehicle, 180.0), 0.0)
+        return out
 
     def round_trip_floor(self, drone: int = 0) -> np.ndarray:
         """A lower bound on the working time of any sortie of ``drone`` that visits each
@@ -465,9 +542,10 @@ class Mission:
         from scipy.sparse.csgraph import csgraph_from_dense, dijkstra
 
         c = self.cost_matrix(drone)
-        if vehicle:  # directed times: a walk out and a walk back, each at its own time
+        if vehicle:  # directed times (less the turns' savings): a walk out and a walk back
             tau = self.node_spray_time
-            c = self.time_matrix(drone) + 0.5 * (tau[:, None] + tau[None, :])
+            c = self.time_matrix(drone) - self.turn_savings(drone) \
+                + 0.5 * (tau[:, None] + tau[None, :])
         dist = dijkstra(csgraph_from_dense(c, null_value=np.inf), directed=True, indices=0)
         back = dijkstra(csgraph_from_dense(c.T, null_value=np.inf), directed=True, indices=0)
         return np.asarray(dist[1:] + back[1:])

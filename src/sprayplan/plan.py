@@ -139,10 +139,15 @@ class Plan:
         """(flight, spray) seconds of one sortie flown by ``drone``."""
         if not len(sortie):
             return 0.0, 0.0
-        nodes = np.concatenate([[0], np.asarray(sortie, dtype=np.int64) + 1, [0]])
-        flight = float(self.mission.leg_times(drone, nodes[:-1], nodes[1:]).sum())
+        flight = float(self.sortie_legs(drone, sortie).sum())
         spray = float(self.mission.hold_time[np.asarray(sortie, dtype=np.int64)].sum())
         return flight, spray
+
+    def sortie_legs(self, drone: int, sortie: Sequence[int]) -> np.ndarray:
+        """Seconds of each leg of one sortie, base to base, as flown: the leg times with
+        the real turn at every stop (``Mission.route_leg_times``)."""
+        nodes = np.concatenate([[0], np.asarray(sortie, dtype=np.int64) + 1, [0]])
+        return self.mission.route_leg_times(drone, nodes)
 
     def sortie_litres(self, sortie: Sequence[int]) -> float:
         """Litres one sortie sprays (its tank load)."""
@@ -199,8 +204,7 @@ class Plan:
             for si, s in enumerate(r.sorties):
                 if si:
                     clock += swap
-                nodes = np.concatenate([[0], np.asarray(s, dtype=np.int64) + 1, [0]])
-                legs = self.mission.leg_times(r.drone, nodes[:-1], nodes[1:]).tolist()
+                legs = self.sortie_legs(r.drone, s).tolist()
                 for q, tgt in enumerate(s):
                     clock += float(legs[q])
                     dep = clock + float(self.mission.hold_time[tgt])

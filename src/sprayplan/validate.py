@@ -20,8 +20,9 @@ def _close(a: float, b: float, tol: float) -> bool:
 def check(plan: Plan, reported: Mapping[str, Any] | None = None, tol: float = 1e-6) -> list[str]:
     """Every rule the plan breaks, as readable sentences (empty when the plan is valid).
 
-    Rules: one route per drone; every target exactly once; no empty sortie; every sortie
-    within its drone's endurance less reserve, and its doses within the tank; a drone's
+    Rules: one route per drone; every target exactly once; no empty sortie; every sortie,
+    timed with the real turn at each of its stops (vehicle model), within its drone's
+    endurance less reserve, and its doses within the tank; a drone's
     sorties flown one after the other with ``swap_time`` between them (none after the
     last), so its working time is their sum plus the swaps; the plan's metrics and
     schedule agree with this recomputation; the makespan is not below the lower bound.
@@ -62,6 +63,7 @@ def check(plan: Plan, reported: Mapping[str, Any] | None = None, tol: float = 1e
             takeoff = clock
             # a sortie is base -> targets... -> base; ids must name targets, never the base
             prev = 0  # node id: 0 = base, target i = i + 1
+            course: tuple[float, float] | None = None  # ground direction flown last
             t = 0.0
             litres = 0.0
             ok = True
@@ -77,13 +79,15 @@ def check(plan: Plan, reported: Mapping[str, Any] | None = None, tol: float = 1e
                         f"and drone {k} sortie {s}"
                     )
                 seen[tgt] = (k, s)
-                t += _pick(times.leg(kd, prev, tgt + 1), planned.get((k, s, q)))
+                turn, course = times.turn(kd, course, prev, tgt + 1)
+                t += _pick(_plus(times.leg(kd, prev, tgt + 1), turn), planned.get((k, s, q)))
                 arrive = takeoff + t
                 t += times.hold(drone, float(mission.spray_time[tgt]))
                 arrivals[(k, s, q)] = (arrive, takeoff + t)
                 litres += float(mission.dose[tgt])
                 prev = tgt + 1
-            t += _pick(times.leg(kd, prev, 0), planned.get((k, s, len(sortie))))
+            turn, course = times.turn(kd, course, prev, 0)
+            t += _pick(_plus(times.leg(kd, prev, 0), turn), planned.get((k, s, len(sortie))))
             if ok and limit is not None and t > limit * (1 + tol) + tol:
                 what = "endurance" if drone.reserve == 0 else \
                     f"endurance less the {drone.reserve:.3f} s reserve"
@@ -131,6 +135,10 @@ def check(plan: Plan, reported: Mapping[str, Any] | None = None, tol: float = 1e
     if lb is not None and fresh["makespan"] < lb * (1 - tol) - tol:
         out.append(f"makespan {fresh['makespan']:.6f} is below the lower bound {lb:.6f}")
     return out
+
+
+def _plus(span: tuple[float, float], extra: float) -> tuple[float, float]:
+    return span[0] + extra, span[1] + extra
 
 
 def _pick(span: tuple[float, float], planned: float | None) -> float:

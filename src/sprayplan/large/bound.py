@@ -146,16 +146,18 @@ def sortie_bound(mission: Mission, k: int = 16) -> dict[str, float]:
     v1, v2 = speeds(mission, 0)
     rows = np.repeat(np.arange(1, n + 1), kk)
     cols = near.ravel() + 1
-    leg = np.minimum(fwd, back)
+    save, save_home = mission.turn_saving(0)  # a known turn may beat the matrices' 90°
+    leg = np.minimum(fwd, back) - save
     flat = np.hypot(*(pts[cols, :2] - pts[rows, :2]).T).reshape(n, kk)
     tgt = np.arange(1, n + 1)
     zero = np.zeros(n, dtype=np.int64)
     up = mission.leg_times(0, zero, tgt)  # take-off legs
-    home = mission.leg_times(0, tgt, zero)  # return legs
+    home = mission.leg_times(0, tgt, zero) - save_home  # return legs
     h0 = np.hypot(*(pts[1:, :2] - pts[0, :2]).T)
     span = float(np.linalg.norm(np.ptp(pts[1:], axis=0)))
     scales = np.asarray(SCALES)
     far_t, far_x = far_floors(mission, 0, radius, span, v1 * scales)
+    far_t, far_x = far_t - save, np.maximum(far_x - save, 0.0)
     hold = np.asarray(mission.hold_time)
     first = float(up.min())
     inter = np.minimum(leg.min(axis=1), far_t)  # least leg out of i to another target

@@ -41,8 +41,9 @@ def pair_lower_times(mission: Mission, drone: int, i: np.ndarray, j: np.ndarray)
     """``mission.lower_time_matrix(drone)[i, j]`` for node pairs."""
     d = mission.drones[drone]
     t = pair_times(mission, drone, i, j)
-    if d.flies_vehicle:
-        return np.minimum(t, pair_times(mission, drone, j, i))
+    if d.flies_vehicle:  # less what a known turn can save, as lower_time_matrix
+        return np.minimum(t - mission.turn_savings(drone, i, j),
+                          pair_times(mission, drone, j, i) - mission.turn_savings(drone, j, i))
     if d.vertical_model:
         return 0.5 * (t + pair_times(mission, drone, j, i))
     return t

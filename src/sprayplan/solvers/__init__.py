@@ -20,6 +20,7 @@ import numpy as np
 from ..bounds import lower_bound
 from ..mission import Mission
 from ..plan import Plan
+from ..sorties.repair import fit_true_times
 from ..validate import validate
 from .base import (
     Deadline,
@@ -192,7 +193,8 @@ def solve(
     criteria = [c for c in (stop, runtime) if c is not None]
     crit: Stop | None = criteria[0] if len(criteria) == 1 else FirstOf(*criteria) if criteria else None
     result = _plan(mod, mission, params, crit, int(seed), progress, initial)
-    result.plan = result.plan.oriented().with_lower_bound(bound)
+    # every sortie in its quicker direction, then within its battery by the real turns
+    result.plan = fit_true_times(result.plan.oriented()).with_lower_bound(bound)
     validate(result.plan)
     result.runtime = time.perf_counter() - t0
     return result
