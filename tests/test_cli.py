@@ -28,7 +28,7 @@ def test_demo_writes_a_valid_plan(tmp_path, capsys):
     rows = (tmp_path / "plan.csv").read_text().strip().splitlines()
     assert len(rows) == 1 + 163
     doc = json.loads((tmp_path / "plan.json").read_text())
-    assert doc["format"] == "sprayplan.plan/1"
+    assert doc["format"] == "sprayplan.plan/2"
     assert set(doc["mission"]) >= {"base", "targets", "spray_time", "drones", "speed", "endurance"}
     assert sorted(t for d in doc["drones"] for s in d["sorties"] for t in s) == list(range(163))
 

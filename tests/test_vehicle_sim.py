@@ -56,17 +56,23 @@ def test_a_vehicle_drone_finishes_its_leg_before_the_re_plan(vehicle):
     h = simulate(vehicle, [Event(t, "fail", 0)], **BUDGET)
     _ok(h)
     # a leg cut at the event is finished, not re-flown from the air: every leg that ends at
-    # a node took the model's time from the node it left
-    tm = [vehicle.mission.time_matrix(k) for k in range(vehicle.mission.m)]
+    # a node took the model's time from the node it left, with the real turn there (from
+    # the leg before it)
+    mis = vehicle.mission
     legs = 0
     for k, segs in enumerate(h.segments):
+        before = None
         for s in segs:
             if s.kind != "fly" or s.node1 is None or k == 0:
                 continue
             origin = s.leg_from if s.leg_from is not None else s.node0
             begin = s.started if s.started is not None else s.t0
             assert origin is not None
-            assert s.t1 - begin == pytest.approx(float(tm[k][origin, s.node1]), rel=1e-9)
+            path = [origin, s.node1] if before is None or origin == 0 else [before, origin, s.node1]
+            want = float(mis.route_leg_times(k, path)[-1])
+            assert s.t1 - begin == pytest.approx(want, rel=1e-9)
+            assert abs(want - float(mis.time_matrix(k)[origin, s.node1])) <= 0.5 * 0.85 + 1e-9
+            before = origin if origin != s.node1 else before  # a leg of no length: no turn
             legs += 1
     assert legs > vehicle.mission.n // 2
     assert len(h.sprayed) == vehicle.mission.n

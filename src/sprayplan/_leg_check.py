@@ -25,9 +25,9 @@ data, so a bug in the planner's leg times shows up as a disagreement.
   per-stop delay and the turn delay of its own heading change (``turn``: the angle between
   this leg's ground track and the last one that moved horizontally, from the dot product of
   the two; the first leg after a take-off, whose heading before is unknown, and any leg when
-  the route is not given, count 90°; a straight-leg return ends in RTL or LAND, no turn). Take-off, RTL (with its cone-limited altitude and
-  loiter), LAND, the landing and the whole-second holds follow the model's documented
-  formulas (``sprayplan.motion`` package docstring).
+  the route is not given, count 90°; a straight-leg return ends in RTL or LAND, no turn).
+  Take-off, RTL (with its cone-limited altitude and loiter), LAND, the landing and the
+  whole-second holds follow the model's documented formulas (``sprayplan.motion`` package docstring).
 """
 
 from __future__ import annotations

@@ -25,11 +25,11 @@ from typing import Any, TypeVar
 import numpy as np
 
 from . import motion as vehicle_motion
-from .motion import turns as vehicle_turns
 from .errors import InfeasibleError, InputError, Option
 from .fleet import Drone
 from .geo import GeoRef
 from .heights import HeightModel, LegGeometry
+from .motion import turns as vehicle_turns
 
 DENSE_MAX = 3000  # targets; larger fields never build an n x n matrix unless asked to
 T = TypeVar("T")

@@ -228,10 +228,18 @@ def check_dem(mission: Mission, dem: Dem) -> None:
                     base - geo.alt, geo.alt)
 
 
+def planned_lift(mission: Mission, drone: int) -> float:
+    """How high above the base the plan's legs from and to the base fly at least, m: the
+    vehicle model's take-off height (its times include that climb); 0 under the paper's."""
+    d = mission.drones[drone]
+    return float(d.takeoff_height) if d.flies_vehicle else 0.0
+
+
 def _corners(mission: Mission, nodes: list[int], options: ExportOptions,
-             radius: np.ndarray) -> tuple[list[tuple[np.ndarray, int]], float]:
+             radius: np.ndarray, lift: float = 0.0) -> tuple[list[tuple[np.ndarray, int]], float]:
     """ENU corners of the exported path, each with the node it stands above, and the metres
-    of climb and descent that the take-off clearance and raised transits add to the plan's."""
+    of climb and descent that the take-off clearance and raised transits add to the plan's
+    (whose legs from and to the base fly at least ``lift`` above it, as the export does)."""
     legs, model = mission.legs, mission.heights
     assert legs is not None and model is not None
     stems = mission.targets[:, :2]
@@ -244,6 +252,8 @@ def _corners(mission: Mission, nodes: list[int], options: ExportOptions,
         pa, pb = legs.nodes[a], legs.nodes[b]
         _, _, _, top_arr = legs.legs(np.asarray(a), np.asarray(b))
         planned = float(top_arr)
+        if a == 0 or b == 0:
+            planned = max(planned, float(legs.nodes[0][2]) + lift)
         top = planned
         if a == 0 or b == 0:
             top = max(top, float(legs.nodes[0][2]) + options.takeoff_clearance)
@@ -277,7 +287,8 @@ def sortie_mission(plan: Plan, drone: int, sortie: int, options: ExportOptions) 
     d = m.drones[drone]
     targets = plan.routes[drone].sorties[sortie]
     nodes = [0, *(t + 1 for t in targets), 0]
-    corners, extra_m = _corners(m, nodes, options, crown_radii(m, options))
+    corners, extra_m = _corners(m, nodes, options, crown_radii(m, options),
+                                planned_lift(m, drone))
     enu = np.array([c[0] for c in corners])
     lla = geo.to_geodetic(enu)
     # a corner straight above a node has the node's own latitude and longitude
@@ -400,6 +411,15 @@ def plan_missions(plan: Plan, options: ExportOptions) -> list[SortieMission]:
                 for r in plan.routes for s in range(len(r.sorties))]
     check_capacity(missions, options)
     check_clearance(plan, missions, options)
+    m = plan.mission
+    higher = [k for k in range(m.m) if m.drones[k].flies_vehicle and plan.routes[k].sorties
+              and options.takeoff_clearance > planned_lift(m, k) + 1e-9]
+    if higher:
+        k = higher[0]
+        log.warning("the take-off clearance (%g m) is above the plan's take-off height (%g m): "
+                    "the exported sorties climb higher than the plan's times include (plan with "
+                    "takeoff_height set to the clearance)",
+                    options.takeoff_clearance, planned_lift(m, k))
     longer = max(missions, key=lambda sm: sm.extra_flight, default=None)
     if longer is not None and longer.extra_flight > 0:
         log.info("the exported paths fly up to %.1f s longer than the plan (%s: the take-off "

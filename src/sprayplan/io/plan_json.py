@@ -1,8 +1,15 @@
-"""Plan JSON (format sprayplan.plan/1): a self-contained plan with its mission embedded."""
+"""Plan JSON (format sprayplan.plan/2): a self-contained plan with its mission embedded.
+
+Version 2 times vehicle-model sorties with the real turn at each stop (``Plan.sortie_time``);
+version 1 files charged every stop 90°. A version-1 file still reads: its paper-model figures
+are checked as before, its vehicle-model times are recomputed (the file's own are not
+compared, they were the 90° figures).
+"""
 
 from __future__ import annotations
 
 import json
+import logging
 import os
 from pathlib import Path
 from typing import Any
@@ -13,7 +20,9 @@ from ..validate import validate
 from . import atomic
 from .mission_json import mission_from_dict, mission_to_dict, parse_json
 
-FORMAT = "sprayplan.plan/1"
+log = logging.getLogger("sprayplan")
+FORMAT = "sprayplan.plan/2"
+TIME_KEYS = ("makespan", "total", "spread", "gap", "working_time", "sortie_times")
 
 
 def plan_to_dict(plan: Plan, solver: dict[str, Any] | None = None) -> dict[str, Any]:
@@ -97,6 +106,14 @@ def plan_from_dict(d: Any, file: str | None = None) -> tuple[Plan, dict[str, Any
     metrics = dict(metrics)
     if any(sortie_times):
         metrics["sortie_times"] = sortie_times
+    if str(d.get("format")) == "sprayplan.plan/1" and mission.motion == "vehicle":
+        dropped = [key for key in TIME_KEYS if key in metrics]
+        for key in dropped:
+            del metrics[key]
+        if dropped:
+            log.info("%s: a version 1 plan: its vehicle-model times are recomputed with the real "
+                     "turn at each stop", file or "plan")
+        metrics.pop("lower_bound", None)
     lb = metrics.get("lower_bound")
     plan = Plan.from_sorties(mission, sorties, lower_bound=float(lb) if lb is not None else None)
     return plan, metrics

@@ -13,7 +13,8 @@ navigation items are flown in legs from one stop to the next (a stop: a spray po
 a waypoint is followed by one at the same place, or the base at the end). A leg between two
 of the mission's nodes takes the motion model's leg time (``Mission.leg_time``, which under
 the vehicle model is the flight controller's stop-to-stop profile with take-off and end
-phases); a leg started from a point in the air (after LOITER) takes ``Drone.travel_time``,
+phases) with the real turn from the heading it flew last (``Mission.turn_extra``); a leg
+started from a point in the air (after LOITER) takes ``Drone.travel_time``,
 as the simulator's legs from a point do; an RTL from a point in the air takes the
 motion model's RTL time from there (``fleet_view.rtl_time``). The time is spread along the leg's corners in
 proportion to their length, and every corner is reported reached. A waypoint hold lasts the
@@ -129,6 +130,7 @@ class EmulatedVehicle:
         self.leg: _Leg | None = None
         self.hold: tuple[float, float, int, np.ndarray] | None = None  # (t0, t1, seq, point)
         self.from_point = False
+        self.course: float | None = None  # heading of the last leg that moved horizontally
         self.landed_at: float | None = None
         self.t = 0.0
         self.upload: _Upload | None = None
@@ -281,10 +283,14 @@ class EmulatedVehicle:
             return
         a = None if self.from_point else self._node(corners[0])
         b = self._node(corners[-1])
-        if a is not None and b is not None:
-            dur = float(self.mission.leg_time(self.k, a, b))
+        if a is not None and b is not None:  # with the real turn from the heading flown last
+            extra, self.course = self.mission.turn_extra(self.k, [a, b], self.course)
+            dur = float(self.mission.leg_time(self.k, a, b)) + float(extra[0])
         else:
             dur = float(self.d.travel_time(corners[0], corners[-1]))
+            dx, dy = (corners[-1] - corners[0])[:2]
+            if math.hypot(dx, dy) > 1e-6:
+                self.course = math.degrees(math.atan2(dx, dy))
         self.from_point = False
         # the leg's time spread over its corners as the cruise and vertical speeds share it
         lengths = [float(self.d.travel_time(corners[i - 1], corners[i]))

@@ -8,7 +8,8 @@ Guarantees checked:
 - no target is sprayed twice (**doubled**);
 - no drone's battery goes below zero (its battery recomputed from the segment times and
   the drain factors), and every recorded level matches the recomputation;
-- each drone's segments follow one another in time, legs take the mission's leg time,
+- each drone's segments follow one another in time, legs take the mission's route time
+  (the leg time with the real turn from the heading flown before it),
   sprays their spray time at the target's spray point, swaps the swap time at the base;
   nothing happens after a drone fails;
 - each segment starts where the previous one ended (the first at the base) and, while the
@@ -79,6 +80,7 @@ def check_history(h: History, tol: float = 1e-6) -> HistoryReport:
         out.append(f"{mission.label(x)} is both sprayed and reported unserved")
     survivors = [k for k in range(m) if k not in h.failed]
     dose = fv.dose(mission)
+    trips: dict[int, np.ndarray] = {}
     for x in range(n):
         if x in sprayed:
             continue
@@ -88,8 +90,9 @@ def check_history(h: History, tol: float = 1e-6) -> HistoryReport:
         for k in survivors:
             d = mission.drones[k]
             f = h.factors[k][-1][1]
-            trip = float(mission.leg_time(k, 0, x + 1)) + float(mission.hold_time[x]) \
-                + float(mission.leg_time(k, x + 1, 0))
+            if k not in trips:
+                trips[k] = mission.round_trip_time(k)  # with the real turn back home
+            trip = float(trips[k][x])
             if f * trip <= (fv.endurance(d) - fv.reserve(d)) * (1 + tol) \
                     and dose[x] <= fv.tank(d) * (1 + tol):
                 rep.lost.append(x)
@@ -138,6 +141,7 @@ def _check_drone(h: History, k: int, fp: np.ndarray, tau: np.ndarray, dose: np.n
     node: int | None = 0
     airborne = False
     pieces: dict[tuple[int, float], float] = {}  # (target, started) -> seconds sprayed so far
+    course: list[float | None] = [None, None]  # heading flown last; and before the current leg
     for i, s in enumerate(segs):
         where = f"drone {k} segment {i} ({s.kind} {s.t0:.2f}-{s.t1:.2f} s)"
         last = i == len(segs) - 1
@@ -175,7 +179,12 @@ def _check_drone(h: History, k: int, fp: np.ndarray, tau: np.ndarray, dose: np.n
             if battery < -tol * max(1.0, e_full if math.isfinite(e_full) else 1.0):
                 out.append(f"{where}: battery {battery:.3f} s below zero")
         if s.kind == "fly":
-            _check_leg(h, k, i, fp, tol, out)
+            if s.leg_from is None:
+                course[1] = course[0]
+            _check_leg(h, k, i, fp, tol, out, course[1])
+            dx, dy = float(s.p1[0] - s.p0[0]), float(s.p1[1] - s.p0[1])
+            if math.hypot(dx, dy) > 1e-6:
+                course[0] = math.degrees(math.atan2(dx, dy))
             if s.node1 == 0 and math.isfinite(e_full) and battery < res - tol * e_full:
                 rep.reserve_breaches.append((k, s.t1, battery))
         if s.kind == "spray":
@@ -203,9 +212,11 @@ def _check_drone(h: History, k: int, fp: np.ndarray, tau: np.ndarray, dose: np.n
                        f"at {failed:.3f} s")
 
 
-def _check_leg(h: History, k: int, i: int, fp: np.ndarray, tol: float, out: list[str]) -> None:
+def _check_leg(h: History, k: int, i: int, fp: np.ndarray, tol: float, out: list[str],
+               course: float | None = None) -> None:
     """Segment i of drone k, a flight: a whole leg, the rest of a leg cut earlier, a leg
-    from a point in the air, or a leg cut in the air (``node1`` None)."""
+    from a point in the air, or a leg cut in the air (``node1`` None). A leg between nodes
+    takes its time with the real turn from ``course`` (the heading flown before it)."""
     mission = h.plan.mission
     d = mission.drones[k]
     segs = h.segments[k]
@@ -228,7 +239,7 @@ def _check_leg(h: History, k: int, i: int, fp: np.ndarray, tol: float, out: list
                        "segment was not flying")
         elif s.node1 is not None:
             a, b = fp[s.leg_from], fp[s.node1]
-            leg = float(mission.leg_time(k, s.leg_from, s.node1))
+            leg = float(mission.route_leg_times(k, [s.leg_from, s.node1], course)[0])
             frac = (prev.t1 - s.started) / leg if leg > 0 else 1.0
             if _off(prev.p1, a + frac * (b - a)):
                 out.append(f"drone {k} segment {i - 1}: the leg from node {s.leg_from} to "
@@ -240,10 +251,10 @@ def _check_leg(h: History, k: int, i: int, fp: np.ndarray, tol: float, out: list
             if s.node1 != 0:
                 out.append(f"{where} is an RTL that does not end at the base")
         elif s.node0 is not None:  # a whole leg between two nodes
-            got, want = dur, float(mission.leg_time(k, s.node0, s.node1))
+            got, want = dur, float(mission.route_leg_times(k, [s.node0, s.node1], course)[0])
         elif s.leg_from is not None:  # the rest of a leg cut by a re-plan
             got = s.t1 - float(s.started)  # type: ignore[arg-type]
-            want = float(mission.leg_time(k, s.leg_from, s.node1))
+            want = float(mission.route_leg_times(k, [s.leg_from, s.node1], course)[0])
         else:  # straight from a point in the air
             got, want = dur, float(d.travel_time(s.p0, fp[s.node1]))
             if mission.heights is not None or mission.motion == "vehicle":

@@ -2,9 +2,10 @@
 every event triggers a re-plan (replan.py).
 
 Each drone follows an itinerary of segments (fly a leg, spray a target, swap the battery
-at the base), built from the plan with the mission's own leg times (``Mission.leg_time``
-through ``time_matrix``), hold times (``Mission.hold_time``) and swap times, so a run
-without events reproduces ``plan.schedule()`` exactly. Events are processed in time order; between them the
+at the base), built from the plan with the mission's own route times
+(``Mission.route_leg_times``: the leg times with the real turn at each stop), hold times
+(``Mission.hold_time``) and swap times, so a run without events reproduces
+``plan.schedule()`` exactly. Events are processed in time order; between them the
 segments run as built. At an event the simulator advances every drone to its time (sprays
 that have ended count; a spray in progress does not yet), applies it, and re-plans:
 
@@ -205,25 +206,41 @@ class Simulator:
         return np.asarray(self.mission.base, dtype=np.float64), 0, e, c, 0.0
 
     # building itineraries -------------------------------------------------------------------
+    def _course(self, k: int, prefix: Sequence[Segment] = ()) -> float | None:
+        """Drone k's heading after its history and ``prefix`` (degrees from north): that of
+        its last flight that moved horizontally; None when it has not flown yet."""
+        for seg in reversed([*self.done[k], *prefix]):
+            if seg.kind == "fly":
+                dx, dy = float(seg.p1[0] - seg.p0[0]), float(seg.p1[1] - seg.p0[1])
+                if math.hypot(dx, dy) > 1e-6:
+                    return math.degrees(math.atan2(dx, dy))
+        return None
+
     def _build(self, k: int, clock: float, node: int | None, point: np.ndarray, battery: float,
                tank: float, first: list[int] | None, sorties: Sequence[Sequence[int]],
-               swap_first: bool) -> list[Segment]:
+               swap_first: bool, course: float | None = None) -> list[Segment]:
         """Segments for: the open sortie ``first`` (None: the drone is at the base), then
-        ``sorties`` from the base, a swap before each (before the first only if ``swap_first``)."""
+        ``sorties`` from the base, a swap before each (before the first only if ``swap_first``).
+        Legs take their route times (``Mission.route_leg_times``: the real turn at each stop,
+        ``course`` the heading the drone flies at the start)."""
         mission = self.mission
         d = mission.drones[k]
-        tm = mission.time_matrix(k)
         tau = mission.hold_time
         f = self.factor[k]
         e_full, c_full = self._full(k)
         out: list[Segment] = []
         st = _Cursor(clock, node, np.asarray(point, dtype=np.float64), battery, tank)
 
+        legs: list[float] = []
+
+        def route(nodes: list[int], heading: float | None) -> None:
+            legs[:] = mission.route_leg_times(k, nodes, heading).tolist()[::-1]
+
         def fly(j: int) -> None:
             if st.node is None:
                 dur = float(d.travel_time(st.p, self.fp[j]))
             else:
-                dur = float(tm[st.node, j])
+                dur = legs.pop()
             b1 = st.b - f * dur
             out.append(Segment(k, "fly", st.t, st.t + dur, st.p, self.fp[j], st.node, j, st.b,
                                b1, st.l, st.l, self.sortie_no[k], started=st.t))
@@ -243,6 +260,10 @@ class Simulator:
             st.t, st.b, st.l = st.t + dur, e_full, c_full
 
         if first is not None:
+            if st.node is not None:
+                route([st.node, *(x + 1 for x in first), 0], course)
+            elif first:  # the first leg flies straight from the point (paper legs: no turns)
+                route([*(x + 1 for x in first), 0], None)
             for x in first:
                 fly(x + 1)
                 spray(x)
@@ -252,6 +273,7 @@ class Simulator:
                 swap()
             self.sortie_no[k] += 1
             mark = len(out)
+            route([0, *(x + 1 for x in s), 0], None)
             for x in s:
                 fly(x + 1)
                 spray(x)
@@ -385,7 +407,8 @@ class Simulator:
             assert rest is not None
             rest = self._redrain(rest, k)
             d = self.mission.drones[k]
-            home = float(self.mission.time_matrix(k)[cur.node1, 0])
+            home = float(self.mission.route_leg_times(k, [int(cur.node1 or 0), 0],
+                                                      self._course(k))[0])
             keep = rest.battery1 - self.factor[k] * home >= fv.reserve(d) - EPS \
                 or not math.isfinite(e_full)
             if keep:
@@ -454,7 +477,7 @@ class Simulator:
                 prefix = []
             if st.airborne:
                 segs = self._build(k, st.ready, st.node, st.point, st.battery, st.tank,
-                                   dp.first, dp.sorties, True)
+                                   dp.first, dp.sorties, True, self._course(k, prefix))
             else:
                 segs = self._build(k, st.ready, 0, st.point, st.battery, st.tank, None,
                                    dp.sorties, False)

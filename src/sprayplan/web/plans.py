@@ -139,7 +139,7 @@ def router(web: WebState) -> APIRouter:
 
     @api.get("/plans/{plan_id}", tags=["plans"], responses=responses(404))
     def get_plan(plan_id: Id) -> dict[str, Any]:
-        """The plan (``sprayplan.plan/1`` JSON under ``plan``) and a per-drone summary."""
+        """The plan (``sprayplan.plan/2`` JSON under ``plan``) and a per-drone summary."""
         return _plan_out(_plan_row(plan_id), full=True)
 
     @api.get("/plans/{plan_id}/exports/{fmt}", tags=["plans"],

@@ -2,7 +2,7 @@
 
 Everything the API returns lives here, so a restart loses nothing that finished. Missions
 and plans are stored in their JSON file formats (``sprayplan.mission/1``,
-``sprayplan.plan/1``), so what the database holds can be read back by the library's own
+``sprayplan.plan/2``), so what the database holds can be read back by the library's own
 parsers. One connection, guarded by a lock, serves every thread.
 """
 
