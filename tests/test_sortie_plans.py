@@ -19,6 +19,7 @@ from sprayplan.options import MissionOptions
 from sprayplan.solvers import METHODS, MaxIterations
 from sprayplan.solvers.greedy import nearest_neighbour_order
 from sprayplan.sorties import fleet_arrays, split_tour
+from sprayplan.sorties.repair import fit_true_times
 from sprayplan.validate import validate
 
 DATA = Path(__file__).parent / "data"
@@ -37,6 +38,20 @@ SURVEY_CASES = [
     dict(drones=1),
     dict(drones=2, spray_time=3.0, climb_speed=2.0, descent_speed=1.5),
 ]
+
+
+def _matrix_work(plan) -> list[float]:
+    """Each drone's working time on the matrices' leg times (a 90° turn at every stop)."""
+    m = plan.mission
+    out = []
+    for r in plan.routes:
+        t = m.drones[r.drone].swap_time * max(len(r.sorties) - 1, 0)
+        for s in r.sorties:
+            nodes = np.array([0, *(x + 1 for x in s), 0])
+            t += float(m.leg_times(r.drone, nodes[:-1], nodes[1:]).sum()
+                       + m.hold_time[list(s)].sum())
+        out.append(t)
+    return out
 
 
 def _survey_case(case: dict[str, float]) -> Mission:
@@ -67,14 +82,15 @@ def test_the_multi_sortie_split_covers_every_target_of_the_survey(case):
         from sprayplan.plan import Plan
 
         plan = Plan.from_sorties(mission, sorties)
-        validate(plan.oriented())
         if mission.drones[0].flies_vehicle:
-            # the split prices a sortie at the mean of its two directions (the symmetric
-            # cost); flown in its quicker direction it is never longer
-            assert plan.oriented().metrics.makespan <= value * (1 + 1e-9)
+            # the split prices a sortie at the mean of its two directions on the matrices
+            # (the symmetric cost, 90° at every stop); in its quicker direction it is never
+            # longer there; the real turns are then checked by the final repair
+            validate(fit_true_times(plan.oriented()))
+            one = _matrix_work(plan.oriented())
+            assert max(one) <= value * (1 + 1e-9)
             both = Plan.from_sorties(mission, [[s[::-1] for s in ss] for ss in sorties])
-            mean = [0.5 * (a + b) for a, b in zip(plan.metrics.working_time,
-                                                   both.metrics.working_time)]
+            mean = [0.5 * (a + b) for a, b in zip(_matrix_work(plan), _matrix_work(both))]
             assert max(mean) == pytest.approx(value, rel=1e-6)
         else:
             validate(plan)

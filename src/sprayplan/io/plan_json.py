@@ -1,7 +1,8 @@
 """Plan JSON (format sprayplan.plan/2): a self-contained plan with its mission embedded.
 
-Version 2 times vehicle-model sorties with the real turn at each stop (``Plan.sortie_time``);
-version 1 files charged every stop 90°. A version-1 file still reads: its paper-model figures
+Version 2 (vehicle-model plans) times sorties with the real turn at each stop
+(``Plan.sortie_time``); version 1 vehicle-model files charged every stop 90°. Paper-model
+plans, which have no turns, are still written as version 1. A version-1 file still reads: its paper-model figures
 are checked as before, its vehicle-model times are recomputed (the file's own are not
 compared, they were the 90° figures).
 """
@@ -22,6 +23,7 @@ from .mission_json import mission_from_dict, mission_to_dict, parse_json
 
 log = logging.getLogger("sprayplan")
 FORMAT = "sprayplan.plan/2"
+PAPER_FORMAT = "sprayplan.plan/1"
 TIME_KEYS = ("makespan", "total", "spread", "gap", "working_time", "sortie_times")
 
 
@@ -46,7 +48,8 @@ def plan_to_dict(plan: Plan, solver: dict[str, Any] | None = None) -> dict[str, 
             row["sortie_litres"] = list(met.sortie_litres[k])
         drones.append(row)
     out: dict[str, Any] = {
-        "format": FORMAT,
+        # paper-model plans have no turns: their files stay as they were (version 1)
+        "format": FORMAT if plan.mission.motion == "vehicle" else PAPER_FORMAT,
         "mission": mission,
         "drones": drones,
         "metrics": {

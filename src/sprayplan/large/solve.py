@@ -23,6 +23,7 @@ from ..errors import InfeasibleError
 from ..mission import Mission
 from ..plan import Plan
 from ..solvers.base import Progress, ProgressEvent, Result, Stop
+from ..sorties.repair import fit_true_times
 from ..sorties.schedule import assign, loads
 from .costs import SparseCosts, sparse_costs
 
@@ -266,7 +267,8 @@ def search(mission: Mission, *, method: str, stop: Stop, seed: int,
         kept = got
         history.append((time.perf_counter() - t0, got[0]))
     per_drone = kept[1]
-    plan = Plan.from_sorties(mission, per_drone)
+    # flown in the quicker direction, each sortie within its battery by the real turns
+    plan = fit_true_times(Plan.from_sorties(mission, per_drone).oriented())
     return Result(plan=plan, method=method, seed=seed, runtime=0.0, iterations=iteration,
                   history=history, stats={"phase": "large-field sorties",
                                           "sorties": sum(len(s) for s in per_drone),

@@ -542,9 +542,8 @@ class MissionControl:
                   f"{len(targets)} trees, {self._sortie_time(st.k, targets):.0f} s planned")
 
     def _sortie_time(self, k: int, targets: list[int]) -> float:
-        tm = self.mission.time_matrix(k)
-        nodes = [0, *(x + 1 for x in targets), 0]
-        return float(sum(tm[a, b] for a, b in zip(nodes[:-1], nodes[1:], strict=True))
+        nodes = [0, *(x + 1 for x in targets), 0]  # the route's time, real turns included
+        return float(self.mission.route_leg_times(k, nodes).sum()
                      + sum(self.tau[x] for x in targets))
 
     # re-planning ------------------------------------------------------------------------------
