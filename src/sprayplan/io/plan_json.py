@@ -2,9 +2,9 @@
 
 Version 2 (vehicle-model plans) times sorties with the real turn at each stop
 (``Plan.sortie_time``); version 1 vehicle-model files charged every stop 90°. Paper-model
-plans, which have no turns, are still written as version 1. A version-1 file still reads: its paper-model figures
-are checked as before, its vehicle-model times are recomputed (the file's own are not
-compared, they were the 90° figures).
+plans, which have no turns, are still written as version 1. A version-1 file still reads:
+its paper-model figures are checked as before, its vehicle-model times are recomputed (the
+file's own are not compared, they were the 90° figures).
 """
 
 from __future__ import annotations
