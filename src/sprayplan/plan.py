@@ -110,7 +110,8 @@ class Plan:
 
         Under the vehicle model a sortie's two directions take different times; solvers
         plan on the symmetric cost, whose sum is their mean, so the quicker one is never
-        slower than what the solver saw. Paper-model plans are returned unchanged."""
+        slower than what the solver saw (on the matrices' 90° turns; the times compared
+        here are the real ones). Paper-model plans are returned unchanged."""
         if not any(d.flies_vehicle for d in self.mission.drones):
             return self
         routes = []
