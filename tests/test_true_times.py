@@ -248,3 +248,26 @@ def test_default_exports_fly_the_plan_and_a_higher_clearance_warns(caplog):
     with caplog.at_level(logging.WARNING, logger="sprayplan"):
         missions = plan_missions(plan, ExportOptions(takeoff_clearance=15.0))
     assert missions[0].extra_flight > 0 and "take-off clearance (15 m)" in caplog.text
+
+
+def test_a_vertical_leg_keeps_the_heading_as_the_estimate_does():
+    """Two trees on one stem position: the leg between them is purely vertical (no turn), and
+    the next stop turns from the heading flown before it."""
+    xy = [(0.0, 10.0), (0.0, 10.0), (6.0, 10.0), (6.0, 22.0)]
+    m = _mission(xy, [2.0, 3.5, 2.5, 3.0])
+    plan = validate(Plan.from_sorties(m, [[[0, 1, 2, 3]]]))
+    sortie = plan.routes[0].sorties[0]
+    extra, _ = m.turn_extra(0, [0, 1, 2, 3, 4, 0])
+    assert extra[1] == 0.0  # the vertical leg
+    turn = m.drones[0].vehicle.SPRAYPLAN_TURN_DELAY
+    assert extra[2] == pytest.approx(turn * (90.0 - 90.0) / 180.0)  # north, then east: 90°
+    assert extra[3] == pytest.approx(turn * (90.0 - 90.0) / 180.0)  # east, then north
+    own = LegTimes(m)
+    course = None
+    for q, (a, b) in enumerate(zip([0, 1, 2, 3, 4], [1, 2, 3, 4, 0], strict=True)):
+        mine, course = own.turn(0, course, a, b)
+        assert mine == pytest.approx(extra[q], abs=1e-9)
+    assert len(plan.sortie_legs(0, sortie)) == 5
+    # the leg home turns back south-west from north: 180° - atan(6 / 22)
+    back = 180.0 - np.degrees(np.arctan2(6.0, 22.0))
+    assert extra[4] == pytest.approx(turn * (back - 90.0) / 180.0, abs=1e-9)

@@ -252,6 +252,8 @@ def _corners(mission: Mission, nodes: list[int], options: ExportOptions,
         pa, pb = legs.nodes[a], legs.nodes[b]
         _, _, _, top_arr = legs.legs(np.asarray(a), np.asarray(b))
         planned = float(top_arr)
+        if a != 0 and b != 0 and np.all(pa[:2] == pb[:2]):  # one stem: straight up or down,
+            planned = max(float(pa[2]), float(pb[2]))  # as the plan's leg (no transit climb)
         if a == 0 or b == 0:
             planned = max(planned, float(legs.nodes[0][2]) + lift)
         top = planned

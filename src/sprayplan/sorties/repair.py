@@ -78,9 +78,10 @@ def fit_true_times(plan: Plan) -> Plan:
     spare: list[tuple[int, Sortie]] = []
     for r in plan.routes:
         kept: list[Sortie] = []
+        lim = mission.drones[r.drone].sortie_limit
         for s in r.sorties:
-            if _fits(plan, r.drone, s)[0]:
-                kept.append(s)
+            if lim is None or sum(plan.sortie_time(r.drone, s)) <= lim * (1 + TOL) + TOL:
+                kept.append(s)  # flown as it is (the tank is the solver's, met already)
                 continue
             parts = cut(plan, r.drone, s)
             kept.append(parts[0])
