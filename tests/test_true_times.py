@@ -267,7 +267,14 @@ def test_a_vertical_leg_keeps_the_heading_as_the_estimate_does():
     for q, (a, b) in enumerate(zip([0, 1, 2, 3, 4], [1, 2, 3, 4, 0], strict=True)):
         mine, course = own.turn(0, course, a, b)
         assert mine == pytest.approx(extra[q], abs=1e-9)
-    assert len(plan.sortie_legs(0, sortie)) == 5
+    est = estimate(parse_wpl(wpl_text(waypoint_loader(sortie_mission(plan, 0, 0,
+                                                                      ExportOptions())))),
+                   m.drones[0].vehicle)
+    legs = plan.sortie_legs(0, sortie)
+    flown = np.array(est.legs)
+    flown[0] += est.takeoff
+    flown[-1] += est.end
+    assert np.all(np.abs(legs - flown) <= 0.2 + 1e-6), (legs, flown)
     # the leg home turns back south-west from north: 180° - atan(6 / 22)
     back = 180.0 - np.degrees(np.arctan2(6.0, 22.0))
     assert extra[4] == pytest.approx(turn * (back - 90.0) / 180.0, abs=1e-9)

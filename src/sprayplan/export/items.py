@@ -296,6 +296,11 @@ def sortie_mission(plan: Plan, drone: int, sortie: int, options: ExportOptions) 
     # a corner straight above a node has the node's own latitude and longitude
     node_lla = geo.to_geodetic(np.vstack([[0.0, 0.0, 0.0], m.targets]))
     node_lla[0] = (geo.lat, geo.lon, geo.alt)
+    # trees on one stem share one latitude and longitude (the local vertical is not quite
+    # the geodetic one: their different heights would move them apart by micrometres, a
+    # horizontal leg, and a turn, to the vehicle)
+    _, first, same = np.unique(m.targets[:, :2], axis=0, return_index=True, return_inverse=True)
+    node_lla[1:, :2] = node_lla[1:, :2][first[same.ravel()]]
     for q, (_, k) in enumerate(corners):
         lla[q, :2] = node_lla[k, :2]
     lla[0] = lla[-1] = node_lla[0]
