@@ -172,6 +172,10 @@ def add_geo_options(p: argparse.ArgumentParser) -> None:
     e.add_argument("--crown-margin", type=_float, default=1.0,
                    help="no exported leg may pass closer than this to a crown or the ground, m "
                    "(default 1)")
+    e.add_argument("--unsafe-trees", default="refuse", choices=["refuse", "skip"],
+                   help="a tree whose spray column passes closer than --crown-margin to a "
+                   "taller crown: refuse the export (default), or skip such trees before "
+                   "planning (listed in plan.json)")
     e.add_argument("--dem", help="GeoTIFF of ground altitudes (m AMSL) for the ground between "
                    "the trees: the clearance check and --frame terrain use it")
     e.add_argument("--max-items", type=int, help="mission items the vehicle stores (default "

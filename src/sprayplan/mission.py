@@ -29,6 +29,7 @@ from .errors import InfeasibleError, InputError, Option
 from .fleet import Drone
 from .geo import GeoRef
 from .heights import HeightModel, LegGeometry
+from .skipped import SkippedTree
 
 DENSE_MAX = 3000  # targets; larger fields never build an n x n matrix unless asked to
 T = TypeVar("T")
@@ -64,7 +65,8 @@ class Mission:
     sits at the GeoRef's origin. ``heights`` (optional) is the flight-height model: the
     targets are then crown tops, sprayed from ``spray_height`` above, and legs climb to a
     safe transit altitude (heights.py). Without it, legs are straight 3D segments between
-    the target points (the paper's model).
+    the target points (the paper's model). ``skipped`` lists the survey's trees left out
+    of the targets (not sprayed, still obstacles for the exports; skipped.py).
     """
 
     base: np.ndarray  # (3,)
@@ -76,6 +78,7 @@ class Mission:
     geo: GeoRef | None = None
     heights: HeightModel | None = None
     dose: np.ndarray = None  # type: ignore[assignment]  # (n,) litres per target; None: all 0
+    skipped: tuple[SkippedTree, ...] = ()
     _cache: dict[Any, Any] = field(
         default_factory=dict, init=False, repr=False, compare=False
     )
@@ -126,6 +129,10 @@ class Mission:
         object.__setattr__(self, "dose", _readonly(dose))
         object.__setattr__(self, "drones", drones)
         object.__setattr__(self, "ids", ids)
+        skipped = tuple(self.skipped)
+        if not all(isinstance(t, SkippedTree) for t in skipped):
+            raise InputError("skipped must be SkippedTree objects", field="skipped")
+        object.__setattr__(self, "skipped", skipped)
 
     # construction ---------------------------------------------------------
     @classmethod

@@ -62,6 +62,12 @@ class MissionOptions:
     dose, flow_rate : litres per target, and the pump's L/min.
     motion, vehicle_params, end : the leg-time model, ArduPilot ``.param`` files (later
         ones win) and the vehicle model's sortie end ("rtl" or "land").
+    unsafe_trees : "refuse" (None, the default: the exports refuse a plan that sprays a
+        tree whose spray column passes too close to a taller crown) or "skip" (a geo
+        survey's such trees are left out before planning: ``Mission.skipped``).
+    crown_radius, crown_margin : what decides "too close" there, as the exports' clearance
+        check (the crown radius of trees the survey gives none for, default 2 m; the
+        least distance, default 1 m).
     """
 
     base: tuple[float, ...] | None = None
@@ -86,6 +92,9 @@ class MissionOptions:
     motion: str | None = None
     vehicle_params: tuple[str | os.PathLike[str], ...] = ()
     end: str | None = None
+    unsafe_trees: str | None = None
+    crown_radius: float | None = None
+    crown_margin: float | None = None
 
     def __post_init__(self) -> None:
         if self.base is not None:
@@ -116,6 +125,9 @@ class MissionOptions:
         if self.fleet is not None and self.preset:
             raise InputError(f"{mention('preset')} and {mention('fleet')} both set the fleet; "
                              "give one", field=Option("preset"))
+        if self.unsafe_trees is not None and self.unsafe_trees not in ("refuse", "skip"):
+            raise InputError(f"unsafe trees must be refuse or skip, got {self.unsafe_trees!r}",
+                             field=Option("unsafe_trees"))
         if self.motion is not None and self.motion not in MOTIONS:
             raise InputError(f"motion must be one of {', '.join(MOTIONS)}, got {self.motion!r}",
                              field=Option("motion"))

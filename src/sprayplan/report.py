@@ -8,6 +8,7 @@ import numpy as np
 
 from .mission import Mission
 from .plan import Plan
+from .skipped import skipped_line
 
 if TYPE_CHECKING:
     from .solvers.base import Result
@@ -122,7 +123,8 @@ def summary_table(result: Result) -> str:
         + (", times as the flight controller flies them (vehicle model)"
            if plan.mission.motion == "vehicle" else "")
     )
-    return head + "\n" + plan_table(plan)
+    skipped = skipped_line(plan.mission)
+    return head + "\n" + plan_table(plan) + (f"\n{skipped}" if skipped else "")
 
 
 def mission_line(mission: Mission) -> str:
@@ -160,5 +162,7 @@ def summary_dict(result: Result, **extra: object) -> dict[str, object]:
         "drones": drones, "method": result.method, "seed": result.seed,
         "runtime": result.runtime, "iterations": result.iterations,
         "makespan": met.makespan, "total": met.total, "spread": met.spread,
-        "lower_bound": met.lower_bound, "gap": met.gap, **extra,
+        "lower_bound": met.lower_bound, "gap": met.gap,
+        **({"skipped": [{"id": t.id, "reason": t.reason} for t in mission.skipped]}
+           if mission.skipped else {}), **extra,
     }

@@ -28,7 +28,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ..errors import InfeasibleError, InputError, Option
+from ..errors import InfeasibleError, InputError, Option, mention
 from ..geo import GeoRef
 from ..mission import Mission
 from ..plan import Plan
@@ -244,16 +244,25 @@ def crown_violations(mission: Mission, legs: list[Leg], frame: _Frame,
                      options: mi.ExportOptions) -> list[tuple[Leg, float, str]]:
     """Every leg closer than ``crown_margin`` to a tree: a solid cylinder of its crown radius
     from the ground (the survey's, else far below) to its crown top; (leg, distance, what)."""
-    geo, h = mission.geo, mission.heights
-    assert geo is not None and h is not None
-    crowns = geo.to_geodetic(mission.targets)
-    stems = frame(crowns[:, 0], crowns[:, 1], crowns[:, 2])
-    if h.ground is not None:
-        bottom = geo.to_geodetic(np.column_stack([mission.targets[:, :2], h.ground]))[:, 2]
-    else:
-        bottom = np.full(mission.n, -np.inf)
-    return _crown_violations(legs, stems[:, :2], mi.crown_radii(mission, options), bottom,
-                             stems[:, 2], options.crown_margin, mission.ids)
+    geo = mission.geo
+    assert geo is not None and mission.heights is not None
+    c = mi.field_crowns(mission, options)
+    stems, bottom = crown_cylinders(geo, frame, c)
+    return _crown_violations(legs, stems[:, :2], c.radius, bottom, stems[:, 2],
+                             options.crown_margin, c.ids)
+
+
+def crown_cylinders(geo: GeoRef, frame: _Frame, crowns: mi.Crowns) -> tuple[np.ndarray, np.ndarray]:
+    """The crowns in the check's frame: (k, 3) crown tops and (k,) the ground under each
+    (-inf where the survey gives none)."""
+    lla = geo.to_geodetic(crowns.tops)
+    tops = frame(lla[:, 0], lla[:, 1], lla[:, 2])
+    bottom = np.full(len(tops), -np.inf)
+    if crowns.ground is not None:
+        known = ~np.isnan(crowns.ground)
+        under = np.column_stack([crowns.tops[known, :2], crowns.ground[known]])
+        bottom[known] = geo.to_geodetic(under)[:, 2]
+    return tops, bottom
 
 
 def sortie_violations(plan: Plan, sm: mi.SortieMission, options: mi.ExportOptions,
@@ -298,9 +307,18 @@ def check_clearance(plan: Plan, missions: list[mi.SortieMission], options: mi.Ex
         return
     shown = "; ".join(str(v) for v in bad[:3])
     more = f" (and {len(bad) - 3} more)" if len(bad) > 3 else ""
+    from .unsafe import unsafe_columns
+
+    m = plan.mission
+    columns = unsafe_columns(m, options)
+    trees = ", ".join(m.ids[u.target] for u in columns[:10]) + (
+        f" and {len(columns) - 10} more" if len(columns) > 10 else "")
+    crowns = ("each tree's crown size (crown_radius or crown_diameter column), or a smaller "
+              f"--crown-radius (default {mi.DEFAULT_CROWN_RADIUS:g} m) if the crowns are narrower")
+    fix = (f"The spray columns of {len(columns)} tree(s) ({trees}) pass beside a taller crown, "
+           f"which no transit altitude can clear: plan with {mention('unsafe_trees')} skip "
+           f"to leave them out (they stay obstacles), or give {crowns}" if columns else
+           f"Give {crowns}")
     raise InfeasibleError(
         f"unsafe to fly, not exported: {len(bad)} place(s) closer than the "
-        f"{options.crown_margin:g} m margin to a crown or the ground: {shown}{more}. A spray "
-        "column beside a taller crown cannot be cleared by flying higher. Give each tree's crown size "
-        f"(crown_radius or crown_diameter column), a smaller --crown-radius (default "
-        f"{mi.DEFAULT_CROWN_RADIUS:g} m) if the crowns are narrower, or leave such trees out")
+        f"{options.crown_margin:g} m margin to a crown or the ground: {shown}{more}. {fix}")

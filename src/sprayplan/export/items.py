@@ -205,6 +205,32 @@ def crown_radii(mission: Mission, options: ExportOptions) -> np.ndarray:
     return np.full(mission.n, options.crown_radius)
 
 
+@dataclass(frozen=True)
+class Crowns:
+    """Every crown on the field: the targets' (first, in target order), then those of the
+    trees left out of the mission (``Mission.skipped``), which still stand."""
+
+    tops: np.ndarray  # (k, 3) crown tops, ENU
+    radius: np.ndarray  # (k,)
+    ground: np.ndarray | None  # (k,) ground under each stem, ENU z (NaN: not known)
+    ids: tuple[str, ...]
+
+
+def field_crowns(mission: Mission, options: ExportOptions) -> Crowns:
+    """The targets' crowns and the skipped trees' (radius: the survey's, else the default)."""
+    h = mission.heights
+    skipped = mission.skipped
+    tops = np.vstack([mission.targets, *([t.crown] for t in skipped)])
+    radius = np.concatenate([crown_radii(mission, options),
+                             [options.crown_radius if t.crown_radius is None else t.crown_radius
+                              for t in skipped]])
+    ground = None
+    if h is not None and h.ground is not None:
+        ground = np.concatenate([h.ground, [np.nan if t.ground is None else t.ground
+                                            for t in skipped]])
+    return Crowns(tops, radius, ground, (*mission.ids, *(t.id for t in skipped)))
+
+
 def check_dem(mission: Mission, dem: Dem) -> None:
     """Refuse a DEM that puts the ground above a crown top, or does not cover the trees."""
     geo = mission.geo
@@ -229,14 +255,14 @@ def check_dem(mission: Mission, dem: Dem) -> None:
 
 
 def _corners(mission: Mission, nodes: list[int], options: ExportOptions,
-             radius: np.ndarray) -> tuple[list[tuple[np.ndarray, int]], float]:
+             crowns: Crowns) -> tuple[list[tuple[np.ndarray, int]], float]:
     """ENU corners of the exported path, each with the node it stands above, and the metres
     of climb and descent that the take-off clearance and raised transits add to the plan's."""
     legs, model = mission.legs, mission.heights
     assert legs is not None and model is not None
-    stems = mission.targets[:, :2]
-    tops = mission.targets[:, 2]
-    reach = radius + options.crown_margin
+    stems = crowns.tops[:, :2]
+    tops = crowns.tops[:, 2]
+    reach = crowns.radius + options.crown_margin
     above_crown = tops + max(model.clearance, options.crown_margin)
     corners: list[tuple[np.ndarray, int]] = [(legs.nodes[0], 0)]
     extra = 0.0
@@ -260,7 +286,7 @@ def _corners(mission: Mission, nodes: list[int], options: ExportOptions,
                 k = int(np.flatnonzero(near)[np.argmax(above_crown[near])])
                 ends = ["the base" if v == 0 else f"tree {mission.ids[v - 1]}" for v in (a, b)]
                 log.warning("the transit from %s to %s is raised %.2f m to clear the crown of "
-                            "tree %s", *ends, need - top, mission.ids[k])
+                            "tree %s", *ends, need - top, crowns.ids[k])
                 top = need
         extra += 2.0 * (top - planned)
         corners += [(np.array([pa[0], pa[1], top]), a), (np.array([pb[0], pb[1], top]), b),
@@ -277,7 +303,7 @@ def sortie_mission(plan: Plan, drone: int, sortie: int, options: ExportOptions) 
     d = m.drones[drone]
     targets = plan.routes[drone].sorties[sortie]
     nodes = [0, *(t + 1 for t in targets), 0]
-    corners, extra_m = _corners(m, nodes, options, crown_radii(m, options))
+    corners, extra_m = _corners(m, nodes, options, field_crowns(m, options))
     enu = np.array([c[0] for c in corners])
     lla = geo.to_geodetic(enu)
     # a corner straight above a node has the node's own latitude and longitude

@@ -13,6 +13,7 @@ from ..fleet import Drone, fleet_from_dict
 from ..geo import GeoRef
 from ..heights import HeightModel
 from ..mission import Mission
+from ..skipped import skipped_from_list
 from ._values import number
 
 FORMAT = "sprayplan.mission/1"
@@ -64,7 +65,8 @@ def mission_to_dict(mission: Mission) -> dict[str, Any]:
     field that differs from the default), so plan files stay self-contained.
 
     ``geo`` (origin lat/lon/alt and source CRS), ``heights`` (the flight-height model) and
-    ``dose`` (litres per target) are written when the mission has them.
+    ``dose`` (litres per target) and ``skipped`` (trees left out) are written when the
+    mission has them.
     """
     d0 = mission.drones[0]
     out: dict[str, Any] = {
@@ -86,6 +88,8 @@ def mission_to_dict(mission: Mission) -> dict[str, Any]:
         out["geo"] = mission.geo.to_dict()
     if mission.heights is not None:
         out["heights"] = mission.heights.to_dict()
+    if mission.skipped:
+        out["skipped"] = [t.to_dict() for t in mission.skipped]
     return out
 
 
@@ -243,6 +247,7 @@ def mission_from_dict(d: Any, file: str | None = None, where: str = "") -> Missi
             geo=geo,
             heights=heights,
             dose=np.asarray(dose),
+            skipped=skipped_from_list(d.get("skipped"), file, where),
         )
     except InputError as e:
         raise e.located(file) from None

@@ -87,7 +87,8 @@ def read_mission(
     Returns
     -------
     Mission
-        With the options' fleet, doses and motion model.
+        With the options' fleet, doses and motion model; with ``unsafe_trees="skip"``
+        without the trees whose spray column is unsafe (``export.unsafe.skip_unsafe``).
 
     Raises
     ------
@@ -119,7 +120,12 @@ def read_mission(
     from . import warn_duplicates
 
     warn_duplicates(mission, file)
-    return apply_motion(mission, o)
+    mission = apply_motion(mission, o)
+    if o.unsafe_trees == "skip":
+        from ..export.unsafe import skip_unsafe, unsafe_options
+
+        mission = skip_unsafe(mission, unsafe_options(o))
+    return mission
 
 
 # the readers ---------------------------------------------------------------------------
