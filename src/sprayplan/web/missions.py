@@ -5,7 +5,7 @@ from __future__ import annotations
 
 import re
 from pathlib import Path
-from typing import Annotated, Any
+from typing import Annotated, Any, Literal
 
 from fastapi import APIRouter, File, Form, UploadFile
 from fastapi.responses import Response
@@ -82,6 +82,10 @@ def router(web: WebState) -> APIRouter:
                                         "columns, e.g. EPSG:2154")] = None,
         columns: Annotated[str | None, Form(max_length=500, description="column mapping, "
                                             "e.g. x=x_l93,y=y_l93,ground_alt=ground_z_m")] = None,
+        unsafe_trees: Annotated[Literal["refuse", "skip"] | None, Form(
+            description="geo surveys: 'skip' leaves out the trees whose spray column passes "
+            "within 1 m of a taller crown (2 m crowns unless the survey gives them), which the "
+            "exports would refuse; they are listed in the mission's 'skipped'")] = None,
     ) -> dict[str, Any]:
         """A mission from an uploaded target file; form fields override what the file says.
 
@@ -97,7 +101,8 @@ def router(web: WebState) -> APIRouter:
             reserve=reserve, swap_time=swap_time, climb_speed=climb_speed,
             descent_speed=descent_speed, dose=dose, flow_rate=flow_rate,
             crs=crs.strip() if crs and crs.strip() else None,
-            columns=columns.strip() if columns and columns.strip() else None)
+            columns=columns.strip() if columns and columns.strip() else None,
+            unsafe_trees=unsafe_trees)
         mission = await run_in_threadpool(_read_upload, filename, data, lim, options)
         return _store_mission(mission, f"upload:{Path(filename).name}", name)
 

@@ -302,7 +302,9 @@ async function loadMission(id, { planId = null } = {}) {
   $("mission-info").textContent =
     `Mission #${rec.id}: ${rec.mission.name || rec.source}, ${rec.n} trees, base ` +
     `(${rec.mission.base.map((v) => fmt(v)).join(", ")}), ${fleetText(rec.mission)}` +
-    (rec.mission.geo ? ", geo-referenced" : ", local metres");
+    (rec.mission.geo ? ", geo-referenced" : ", local metres") +
+    (rec.mission.skipped ? `; ${rec.mission.skipped.length} trees skipped as unsafe: ` +
+      rec.mission.skipped.map((t) => t.id).join(", ") : "");
   // the plan asked for, else the newest plan that is not a what-if re-plan
   const plans = state.history.plans;
   const pick = planId ?? ([...plans].reverse().find((p) => !p.replan) || plans[plans.length - 1] || {}).id;
@@ -448,6 +450,7 @@ async function uploadMission(ev) {
     form.append("file", file);
     if ($("base").value.trim()) form.append("base", $("base").value.trim());
     for (const key of ["crs", "columns"]) if ($(key).value.trim()) form.append(key, $(key).value.trim());
+    if ($("unsafe-skip").checked) form.append("unsafe_trees", "skip");
     // a mission JSON carries its own fleet (only what was edited overrides it); a CSV or
     // TSPLIB file takes the fleet from the controls
     const json = file.name.toLowerCase().endsWith(".json");
