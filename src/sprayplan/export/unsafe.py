@@ -23,7 +23,7 @@ from dataclasses import dataclass, replace
 import numpy as np
 from scipy.spatial import cKDTree
 
-from ..errors import InfeasibleError, InputError, Option, mention
+from ..errors import InputError, Option, mention
 from ..mission import Mission
 from ..options import MissionOptions
 from ..plan import Plan
@@ -97,8 +97,6 @@ def skip_unsafe(mission: Mission, options: mi.ExportOptions) -> Mission:
 
     Raises
     ------
-    InfeasibleError
-        When every target's column is unsafe.
     InputError
         When the mission has no geo reference or height model, or the margin exceeds the
         spray height (as for the exports).
@@ -109,12 +107,8 @@ def skip_unsafe(mission: Mission, options: mi.ExportOptions) -> Mission:
     h = mission.heights
     assert h is not None
     crowns = mi.field_crowns(mission, options)
-    if len(unsafe) == mission.n:
-        raise InfeasibleError(
-            f"every tree's spray column passes closer than the {options.crown_margin:g} m margin "
-            f"to another crown (e.g. tree {mission.ids[0]}: {unsafe[0].reason}): nothing is left "
-            "to plan; give each tree's crown size or a smaller --crown-radius",
-            field=Option("unsafe_trees"))
+    # the tallest crown's column is at least the spray height above every other crown
+    assert len(unsafe) < mission.n
     gone = {u.target for u in unsafe}
     keep = np.array([i for i in range(mission.n) if i not in gone], dtype=np.int64)
     radius = None if h.crown_radius is None else h.crown_radius
