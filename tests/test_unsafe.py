@@ -12,7 +12,7 @@ from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
 from sprayplan import Mission, Plan, cli, validate
-from sprayplan.errors import InfeasibleError, InputError
+from sprayplan.errors import InputError
 from sprayplan.export import ExportOptions, plan_missions
 from sprayplan.export.unsafe import skip_unsafe, unsafe_columns
 from sprayplan.formats import write_exports
