@@ -88,7 +88,8 @@ def test_readme_commands_run_from_the_repository_root(tmp_path, monkeypatch, cap
         code = main(_quick(argv))
         err = capsys.readouterr().err
         assert "Traceback" not in err
-        refused = next((w for f, w in REFUSED.items() if f in command), None)
+        refused = next((w for f, w in REFUSED.items()
+                        if f in command and "--unsafe-trees skip" not in command), None)
         if refused:  # the README says this one is refused, and why
             assert code in (2, 3) and refused in err, f"{command}: exit {code}: {err}"
             continue

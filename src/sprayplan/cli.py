@@ -402,10 +402,11 @@ def cmd_plan(args: argparse.Namespace) -> int:
                                heights=_height_model(args))
     _check_solver_args(args)
     check_out_dir(args.out, OUTPUT_NAMES)
-    mission = read_mission(args.targets, options)
+    text = read_text(args.targets)  # read once: the reader and the warnings share it
+    mission = read_mission(args.targets, options, text=text)
     warn_hold_rounding(mission, str(args.targets))
     mission.check_feasible()  # an infeasible mission is reported alone
-    _warn_assumed(mission, args, options.whole_fleet)
+    _warn_assumed(mission, args, options.whole_fleet, text)
     plan_and_write(mission, args)
     return 0
 
@@ -416,7 +417,7 @@ def _warn_dose_without_flow(mission: Mission, args: argparse.Namespace) -> None:
                     "give --flow-rate L/min (spray time = dose / flow rate) or --spray-time")
 
 
-def _warn_assumed(mission: Mission, args: argparse.Namespace, whole: bool) -> None:
+def _warn_assumed(mission: Mission, args: argparse.Namespace, whole: bool, text: str) -> None:
     """Name the defaults a plain target file leaves to sprayplan (a mission JSON says them)."""
     _warn_dose_without_flow(mission, args)
     if Path(args.targets).suffix.lower() == ".json":
@@ -428,7 +429,7 @@ def _warn_assumed(mission: Mission, args: argparse.Namespace, whole: bool) -> No
         parts.append(f"a cruise speed of {mission.drones[0].speed:g} m/s")
     if (args.spray_time is None and args.flow_rate is None and not np.any(mission.spray_time)
             and not np.any(mission.dose)  # doses without a flow rate have their own warning
-            and "spray_time" not in _header_fields(args.targets)):
+            and "spray_time" not in _header_fields(args.targets, text)):
         parts.append("0 s of spraying per target")
     if parts:
         said = parts[0] if len(parts) == 1 else ", ".join(parts[:-1]) + " and " + parts[-1]
@@ -437,12 +438,13 @@ def _warn_assumed(mission: Mission, args: argparse.Namespace, whole: bool) -> No
                            ("--spray-time", "spraying")) if any(p in x for x in parts)))
 
 
-def _header_fields(path: str) -> list[str]:
+def _header_fields(path: str, text: str) -> list[str]:
+    """The lower-case column names of a CSV target file's ``text`` (none for other files)."""
     if Path(path).suffix.lower() != ".csv":
         return []
     from .io import csv_header
 
-    return [c.lower() for c in csv_header(read_text(path))]
+    return [c.lower() for c in csv_header(text)]
 
 
 def cmd_demo(args: argparse.Namespace) -> int:

@@ -52,6 +52,7 @@ class ReadInput:
     crs: CRS | None
     base_crs: CRS | None
     columns: Mapping[str, str] | None
+    parsed: Any = None  # a JSON file's parsed text, when the caller parsed it already
 
     @property
     def suffix(self) -> str:
@@ -72,6 +73,7 @@ def read_mission(
     options: MissionOptions | None = None,
     *,
     text: str | None = None,
+    parsed: Any = None,
 ) -> Mission:
     """Read targets (CSV, mission/plan JSON, TSPLIB, GeoJSON or KML) into a Mission.
 
@@ -83,6 +85,7 @@ def read_mission(
     source : the file; its suffix picks the reader (``TARGET_FORMATS``), and errors name it.
     options : what overrides or completes the file (see ``sprayplan.options``).
     text : the file's content, when it is not to be read from ``source`` (an upload).
+    parsed : a JSON file's ``text`` already parsed (``parse_json``), not to parse it again.
 
     Returns
     -------
@@ -111,7 +114,8 @@ def read_mission(
             crs=o.crs if isinstance(o.crs, CRS) or o.crs is None else parse_crs(str(o.crs)),
             base_crs=o.base_crs if isinstance(o.base_crs, CRS) or o.base_crs is None else
             parse_crs(str(o.base_crs), field=Option("base_crs")),
-            columns=parse_columns(o.columns) if isinstance(o.columns, str) else o.columns)
+            columns=parse_columns(o.columns) if isinstance(o.columns, str) else o.columns,
+            parsed=parsed)
         got = READERS[kind](src)
         mission = fit(got.mission, o, spray_given=o.spray_time is not None or got.spray_given,
                       file_dose=got.file_dose)
@@ -154,7 +158,7 @@ def _tsplib(src: ReadInput) -> Read:
 
 
 def _json(src: ReadInput) -> Read:
-    d = parse_json(src.text, src.file)
+    d = src.parsed if src.parsed is not None else parse_json(src.text, src.file)
     if is_geojson(d):
         return _geo_json(src, d)
     _not_geo(src)

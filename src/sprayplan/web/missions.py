@@ -211,12 +211,13 @@ def _read_upload(filename: str, data: bytes, lim: Limits, options: MissionOption
         text = data.decode("utf-8-sig")
     except UnicodeDecodeError as e:
         raise InputError(f"cannot read: {e}", file=filename) from None
-    if ext == ".json":
+    d = None
+    if ext == ".json":  # parsed once: the counts are checked before anything is built
         d = parse_json(text, filename)
         inner = isinstance(d, dict) and str(d.get("format", "")).startswith("sprayplan.plan")
         check_counts(d.get("mission") if inner else d, filename, "mission." if inner else "",
                      max_drones=lim.max_drones, max_targets=lim.max_targets)
-    return read_mission(filename, options, text=text)
+    return read_mission(filename, options, text=text, parsed=d)
 
 
 def check_drones(drones: int | None, lim: Limits) -> None:
