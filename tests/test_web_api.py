@@ -8,7 +8,6 @@ import io
 import json
 import re
 import time
-import warnings
 import zipfile
 from pathlib import Path
 from typing import Any
@@ -17,9 +16,7 @@ import numpy as np
 import pytest
 
 pytest.importorskip("fastapi")
-with warnings.catch_warnings():
-    warnings.simplefilter("ignore")  # starlette's notice about its httpx backend
-    from fastapi.testclient import TestClient
+from fastapi.testclient import TestClient
 
 from sprayplan import Mission, solve, validate
 from sprayplan.cli import main as cli_main

@@ -8,7 +8,6 @@ import json
 import re
 import sqlite3
 import time
-import warnings
 from pathlib import Path
 from typing import Any
 
@@ -17,9 +16,7 @@ import pytest
 
 pytest.importorskip("fastapi")
 pytest.importorskip("rasterio")
-with warnings.catch_warnings():
-    warnings.simplefilter("ignore")
-    from fastapi.testclient import TestClient
+from fastapi.testclient import TestClient
 
 from sprayplan import validate
 from sprayplan.errors import InputError, Option, mention

@@ -9,7 +9,6 @@ import io
 import json
 import math
 import time
-import warnings
 from pathlib import Path
 from typing import Any
 
@@ -17,9 +16,7 @@ import numpy as np
 import pytest
 
 pytest.importorskip("fastapi")
-with warnings.catch_warnings():
-    warnings.simplefilter("ignore")
-    from fastapi.testclient import TestClient
+from fastapi.testclient import TestClient
 
 from sprayplan.cli import main as cli_main
 from sprayplan.errors import InputError
