@@ -12,7 +12,7 @@ from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
 from sprayplan import Mission, Plan, cli, validate
-from sprayplan.errors import InputError
+from sprayplan.errors import InfeasibleError, InputError
 from sprayplan.export import ExportOptions, plan_missions
 from sprayplan.export.unsafe import skip_unsafe, unsafe_columns
 from sprayplan.formats import write_exports
@@ -76,9 +76,13 @@ def test_skip_with_a_dem_and_the_terrain_frame(tmp_path: Path,
     args = _plan_cli(tmp_path, "--dem", str(dem), "--frame", "terrain", "--quiet")
     assert cli.main([*args, "--out", str(tmp_path / "a")]) == 3
     assert "--unsafe-trees skip" in capsys.readouterr().err
-    assert cli.main([*args, "--unsafe-trees", "skip", "--out", str(tmp_path / "b")]) == 0
+    capsys.readouterr()
+    assert cli.main([*args, "--unsafe-trees", "skip", "--json", "--out", str(tmp_path / "b")]) == 0
     doc = json.loads((tmp_path / "b" / "plan.json").read_text())
     assert [t["id"] for t in doc["mission"]["skipped"]] == ["T1"]
+    summary = json.loads(capsys.readouterr().out)
+    assert summary["targets"] == 2 and [t["id"] for t in summary["skipped"]] == ["T1"]
+    assert "crown of tree T2" in summary["skipped"][0]["reason"]
 
 
 def test_skipped_trees_stay_obstacles(tmp_path: Path, caplog: pytest.LogCaptureFixture) -> None:
@@ -167,7 +171,8 @@ def test_skipped_set_is_the_brute_force_set(tmp_path: Path, trees: list[tuple[fl
                                             margin: float) -> None:
     """Random small fields on uneven ground: the trees left out are exactly those whose
     column a direct check of every pair finds closer than the margin to another crown;
-    what is left exports in one sortie and passes the clearance check."""
+    the whole field's export is refused exactly when there are some, and what is left
+    exports in one sortie and passes the clearance check."""
     radius = [t[4] for t in trees]
     field = [(t[0], t[1], t[2], t[3]) for t in trees]
     m = _field(tmp_path, field, radius=radius)
@@ -175,6 +180,13 @@ def test_skipped_set_is_the_brute_force_set(tmp_path: Path, trees: list[tuple[fl
     found = {u.target for u in unsafe_columns(m, options)}
     unsafe, safe = _brute_unsafe(m, np.array(radius), margin, 1e-4)
     assert unsafe <= found and not (found & safe), (found, unsafe, safe)
+    # and the exports' own check refuses the whole field exactly when some column is unsafe
+    try:
+        plan_missions(validate(Plan.from_sorties(m, [[list(range(m.n))]])), options)
+        refused = False
+    except InfeasibleError:
+        refused = True
+    assert refused == bool(found)
     assert len(found) < m.n  # the tallest tree's column clears every crown
     left = skip_unsafe(m, options)
     assert [t.id for t in left.skipped] == [m.ids[i] for i in sorted(found)]
