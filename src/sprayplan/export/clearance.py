@@ -9,7 +9,8 @@ flown between consecutive positions: the take-off climb above the base, every NA
 to the next, and the final descent to the base (RTL or NAV_LAND from above the base). In the
 terrain frame a leg holds its height above the ground, so it is sampled along its track.
 
-- **Crowns.** Each tree is a solid vertical cylinder: its crown radius around the stem, from
+- **Crowns.** Each tree (those left out of the mission, ``Mission.skipped``, too: they still
+  stand) is a solid vertical cylinder: its crown radius around the stem, from
   the ground under it (from minus infinity when the survey gives no ground) up to the crown
   top. The distance from a segment to a cylinder is a convex function along the segment
   (a norm of non-negative convex terms), minimised by golden-section search; every pair
