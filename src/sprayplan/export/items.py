@@ -10,8 +10,8 @@ A sortie's items are:
    level flight at the transit altitude above the next point, and the next spray point.
    The legs touching the base fly at least ``takeoff_clearance`` above it too. A level part
    that would pass within ``crown_margin`` of a crown (``crown_radius`` wide, from the survey
-   or the default; the trees left out of the mission count too) is raised to ``clearance`` above that crown, with a warning of the time
-   it adds;
+   or the default; the trees left out of the mission count too) is raised to ``clearance``
+   above that crown, with a warning of the time it adds;
 4. for each tree, the spray pattern that switches a pump on ArduPilot, where a DO command
    runs when the preceding NAV item completes: NAV_WAYPOINT at the spray point with hold 0;
    the sprayer on (DO_SET_SERVO servo, pwm_on, or DO_SPRAYER 1); NAV_WAYPOINT at the same
