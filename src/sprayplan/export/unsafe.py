@@ -31,7 +31,6 @@ from ..skipped import SkippedTree
 from . import items as mi
 from .clearance import _Frame, crown_cylinders, segment_cylinder_distance
 
-CHOICES = ("refuse", "skip")
 log = logging.getLogger("sprayplan")
 
 
@@ -111,7 +110,7 @@ def skip_unsafe(mission: Mission, options: mi.ExportOptions) -> Mission:
     assert len(unsafe) < mission.n
     gone = {u.target for u in unsafe}
     keep = np.array([i for i in range(mission.n) if i not in gone], dtype=np.int64)
-    radius = None if h.crown_radius is None else h.crown_radius
+    radius = h.crown_radius
     skipped = tuple(SkippedTree(
         mission.ids[u.target], u.reason, tuple(mission.targets[u.target]),
         None if h.ground is None else float(h.ground[u.target]),
