@@ -305,13 +305,20 @@ def bounds(mission: Mission, deadline: float | None = None) -> dict[str, float]:
         values, complete = _CACHE[mission]
         if complete or deadline is not None:
             return dict(values)
-    from .solvers import large_field
+    from .solvers import large_field, large_mixed
 
     if large_field(mission):  # no n x n matrix: the sparse sorties bound
         from .large.bound import large_lower_bound
 
         _CACHE[mission] = ({"large_sorties": large_lower_bound(mission)}, True)
         return dict(_CACHE[mission][0])
+    if large_mixed(mission):  # nor for a mixed fleet or one without limits
+        from .large.bound_mixed import mixed_bound
+
+        _CACHE[mission] = (mixed_bound(mission), True)
+        return dict(_CACHE[mission][0])
+    from .large import one_type
+
     out = {"round_trip": farthest_round_trip(mission)}
     if mission.n <= 2000:  # dominated by the 1-tree below, and O(n^2) Python steps
         out["spanning_tree"] = spanning_tree_bound(mission)
@@ -325,7 +332,7 @@ def bounds(mission: Mission, deadline: float | None = None) -> dict[str, float]:
         work = total_work_bound(out, mission)
         out["multi_sortie"] = multi_sortie_bound(mission, work)
         out["fleet_capacity"] = fleet_capacity_bound(mission, work)
-        if mission.uniform_fleet and mission.n >= 2:  # radial sorties bound (a neighbour each)
+        if one_type(mission) and mission.n >= 2:  # radial sorties bound (a neighbour each)
             from .large.bound import large_lower_bound
 
             out["sorties"] = large_lower_bound(mission)

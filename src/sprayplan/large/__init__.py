@@ -15,6 +15,21 @@ from ..mission import Mission
 LARGE_N = 3000  # above this many targets (and for a uniform fleet) the sparse path plans
 
 
+def one_type(mission: Mission) -> bool:
+    """True when every drone flies, carries and swaps alike (one sortie model for all)."""
+    first = mission.drones[0]
+    key = (first.motion_key, first.sortie_limit, first.tank, first.swap_time)
+    return all((d.motion_key, d.sortie_limit, d.tank, d.swap_time) == key
+               for d in mission.drones)
+
+
 def is_large(mission: Mission) -> bool:
-    """True when ``mission`` is planned by the sparse path (many targets, uniform fleet)."""
-    return mission.n > LARGE_N and mission.uniform_fleet
+    """True when ``mission`` is planned by the sparse path of ``solve.py`` (many targets,
+    one drone type)."""
+    return mission.n > LARGE_N and one_type(mission)
+
+
+def is_large_mixed(mission: Mission) -> bool:
+    """True when ``mission`` is planned by the sparse path of ``mixed.py``: many targets,
+    and a mixed fleet or no battery and tank limits."""
+    return mission.n > LARGE_N and not (one_type(mission) and mission.has_limits)

@@ -206,6 +206,14 @@ def large_field(mission: Mission) -> bool:
     return is_large(mission) and mission.has_limits
 
 
+def large_mixed(mission: Mission) -> bool:
+    """True when the sparse path for mixed fleets or fleets without limits plans
+    ``mission`` (large/mixed.py)."""
+    from ..large import is_large_mixed
+
+    return is_large_mixed(mission)
+
+
 def _plan(mod: Any, mission: Mission, params: Any, stop: Stop | None, seed: int,
           progress: Progress | None, initial: Plan | None) -> Result:
     """The method's single-sortie search, then the sorties phase it takes."""
@@ -223,6 +231,11 @@ def _plan(mod: Any, mission: Mission, params: Any, stop: Stop | None, seed: int,
 
         return sparse_search(mission, method=mod.NAME, stop=stop or MaxIterations(2000),
                              seed=seed, progress=progress, initial=initial)
+    if mod.SORTIES == "search" and large_mixed(mission):  # mixed fleet or no limits
+        from ..large.mixed import search as mixed_search
+
+        return mixed_search(mission, method=mod.NAME, stop=stop or MaxIterations(2000),
+                            seed=seed, progress=progress, initial=initial)
     return search.plan(mod.SORTIES, mission, method=mod.NAME, single=single, stop=stop,
                        seed=seed, progress=progress, initial=initial)
 

@@ -1,0 +1,477 @@
+"""The sparse path for mixed fleets and for fleets without limits (no n x n matrix).
+
+Drones are grouped into *types*: equal motion class (``Drone.motion_key``), sortie limit,
+tank and swap time. Leg costs come per motion class from ``costs.sparse_costs`` (the one
+``Mission`` leg-time model).
+
+1. Shares: the targets in Hilbert-curve order are cut into one contiguous part per type,
+   sized so that the types finish together: each part is split into the sorties its type
+   can fly (``split_total``: least total work + swaps; without limits into as many routes
+   as the type has drones, the longest as short as possible) and scheduled on its drones,
+   and the sizes are moved towards equal makespans for a few rounds. A target a type
+   cannot fly (out of its range, over its tank) goes to a type that can.
+2. Each part's sorties are improved by the target moves of ``_kernels/cvrp.py``
+   evaluated with the type's costs and limits (on the part's own neighbour lists), then,
+   until the stop fires, by ruin-and-recreate on a part (drawn by its size), kept when
+   its total does not grow.
+3. With limits, the sorties of every type are assigned to all drones, each sortie timed
+   on every type that can fly it (``sorties/schedule_mixed.py``). Without limits each
+   drone flies one route of its type; every few iterations a part's routes are joined
+   and cut again (min-max), which never lengthens the longest.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+
+from .._kernels.split_routes import fewest_routes
+from .._kernels.split_sparse import split_total
+from ..errors import InfeasibleError
+from ..mission import Mission
+from ..plan import Plan
+from ..solvers.base import Progress, ProgressEvent, Result, Stop
+from ..sorties.schedule import assign, loads
+from ..sorties.schedule_mixed import assign_mixed
+from .costs import SparseCosts, pair_costs, sparse_costs
+from .solve import (
+    ACCEPT,
+    RTOL,
+    SCHEDULE_EVERY,
+    K,
+    Sortied,
+    _around,
+    hilbert_order,
+    linked,
+    local_search,
+    rebuild,
+    ruin_recreate,
+)
+
+SHARE_ROUNDS = 6  # rounds of part sizes towards equal makespans
+RECUT_EVERY = 200  # iterations between min-max re-cuts of a part (no limits)
+SWEEP = 500  # targets per local-search window (no limits)
+
+
+@dataclass(frozen=True)
+class DroneType:
+    """Drones that fly and carry alike: indices, a representative, limits, swap."""
+
+    drones: tuple[int, ...]
+    rep: int
+    limit: float  # sortie working time (inf: none)
+    tank: float  # litres (inf: none)
+    swap: float
+
+
+def drone_types(mission: Mission) -> list[DroneType]:
+    """The fleet's types, in order of their first drone."""
+    seen: dict[Any, list[int]] = {}
+    for k, d in enumerate(mission.drones):
+        seen.setdefault((d.motion_key, d.sortie_limit, d.tank, d.swap_time), []).append(k)
+    out = []
+    for ks in seen.values():
+        d = mission.drones[ks[0]]
+        out.append(DroneType(tuple(ks), ks[0],
+                             math.inf if d.sortie_limit is None else float(d.sortie_limit),
+                             math.inf if d.tank is None else float(d.tank), float(d.swap_time)))
+    return out
+
+
+def capable(mission: Mission, kinds: list[DroneType]) -> np.ndarray:
+    """(types, n) bool: which type can fly a sortie to each target alone."""
+    out = np.zeros((len(kinds), mission.n), dtype=bool)
+    for t, kd in enumerate(kinds):
+        ok = np.asarray(mission.dose) <= kd.tank * (1 + RTOL)
+        if math.isfinite(kd.limit):
+            ok &= mission.round_trip_time(kd.rep) <= kd.limit * (1 + RTOL) + RTOL
+        out[t] = ok
+    return out
+
+
+@dataclass
+class Part:
+    """One type's targets (global ids, in local order) and its solution on them."""
+
+    kind: DroneType
+    ids: np.ndarray
+    near: np.ndarray  # local ids, -1 where the neighbour is another part's
+    ncost: np.ndarray
+    base: np.ndarray
+    dose: np.ndarray
+    limit: float  # the working-time limit the kernels keep (the route bound without limits)
+    sol: Sortied
+
+    def args(self) -> tuple[Any, ...]:
+        return (self.dose, self.near, self.ncost, self.base, self.limit, self.kind.tank,
+                self.kind.swap, RTOL)
+
+    def sorties(self) -> list[list[int]]:
+        return [self.ids[np.asarray(s, dtype=np.int64)].tolist() for s in self.sol.sorties()]
+
+
+def _local(sc: SparseCosts, ids: np.ndarray, pairs: np.ndarray
+           ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """(near, ncost, base) of the targets ``ids`` in local ids: the neighbour lists kept
+    where they stay inside, widened by two columns for the legs ``pairs`` (local ids, one
+    row each) the lists miss."""
+    n = sc.mission.n
+    local = np.full(n, -1, dtype=np.int64)
+    local[ids] = np.arange(len(ids))
+    near = local[np.asarray(sc.near)[ids]]
+    ncost = np.where(near >= 0, np.asarray(sc.cost)[ids], 0.0)
+    size = len(ids)
+    extra = np.full((size, 2), -1, dtype=np.int64)
+    cost = np.zeros((size, 2))
+    if pairs.size:
+        a, b = pairs[:, 0], pairs[:, 1]
+        known = (near[a] == b[:, None]).any(axis=1) | (near[b] == a[:, None]).any(axis=1)
+        fill = np.zeros(size, dtype=np.int64)
+        for x, y in zip(a[~known].tolist(), b[~known].tolist()):
+            for u, v in ((x, y), (y, x)):
+                if fill[u] < 2:
+                    extra[u, fill[u]] = v
+                    fill[u] += 1
+                    break
+        rows, cols = np.nonzero(extra >= 0)
+        if rows.size:
+            cost[rows, cols] = sc.legs(ids[rows], ids[extra[rows, cols]])
+    return (np.ascontiguousarray(np.concatenate([near, extra], axis=1)),
+            np.ascontiguousarray(np.concatenate([ncost, cost], axis=1)),
+            np.ascontiguousarray(np.asarray(sc.base)[ids]))
+
+
+def _legs(sc: SparseCosts, tour: np.ndarray) -> np.ndarray:
+    return np.ascontiguousarray(sc.legs(tour[:-1], tour[1:])) if len(tour) > 1 \
+        else np.zeros(0)
+
+
+@dataclass(frozen=True)
+class Split:
+    """A part's targets cut into sorties: the sorties, each one's work, and the work
+    limit they keep."""
+
+    sorties: list[np.ndarray]
+    work: np.ndarray
+    limit: float
+
+
+def _cut(starts: np.ndarray, tour: np.ndarray, legs: np.ndarray, base: np.ndarray,
+         limit: float) -> Split:
+    bounds = np.asarray([*starts.tolist(), len(tour)], dtype=np.int64)
+    path = np.concatenate([[0.0], np.cumsum(legs)])
+    a, b = bounds[:-1], bounds[1:]
+    work = base[tour[a]] + path[b - 1] - path[a] + base[tour[b - 1]]
+    return Split([tour[x:y] for x, y in zip(a.tolist(), b.tolist())], work, limit)
+
+
+def split_part(sc: SparseCosts, tour: np.ndarray, kd: DroneType, dose: np.ndarray,
+               routes: int | None) -> Split:
+    """The targets ``tour`` (global ids, in order) cut into sorties of type ``kd`` (least
+    total work + swaps), or with ``routes`` into at most that many routes with the
+    longest as short as the bisection finds."""
+    if len(tour) == 0:
+        return Split([], np.zeros(0), kd.limit)
+    legs = _legs(sc, tour)
+    base = np.asarray(sc.base)
+    if routes is None and math.isinf(kd.limit) and math.isinf(kd.tank):
+        routes = len(kd.drones)  # a type without limits: one route per drone
+    if routes is None:
+        got = split_total(tour, legs, base, dose, kd.limit, kd.tank, kd.swap, RTOL)
+        if not math.isfinite(got[0]):
+            raise InfeasibleError("no split of the field into sorties fits the drones' "
+                                  "endurance and tanks; check the fleet")
+        return _cut(got[1], tour, legs, base, kd.limit)
+    bpos = np.ascontiguousarray(base[tour])
+    hi = float(bpos[0] + legs.sum() + bpos[-1])
+    lo = float(2 * bpos.max())
+    best = fewest_routes(legs, bpos, hi, RTOL)[1]
+    for _ in range(60):
+        if hi - lo <= 1e-7 * hi:
+            break
+        mid = 0.5 * (lo + hi)
+        count, starts = fewest_routes(legs, bpos, mid, RTOL)
+        if 0 < count <= routes:
+            hi, best = mid, starts
+        else:
+            lo = mid
+    return _cut(best, tour, legs, base, hi * (1 + RTOL))
+
+
+def _span(split: Split, kd: DroneType, single: bool) -> float:
+    """The makespan of a split's sorties on the type's own drones."""
+    if not split.sorties:
+        return 0.0
+    dur = split.work.tolist()
+    if single:
+        return max(dur)
+    return max(loads(dur, assign(dur, len(kd.drones), kd.swap), kd.swap))
+
+
+def shares(mission: Mission, kinds: list[DroneType], costs: list[SparseCosts],
+           tour: np.ndarray, single: bool) -> list[np.ndarray]:
+    """The tour cut into one contiguous part per type, sized towards equal makespans
+    (see the module doc); targets a type cannot fly go to the first type that can."""
+    ok = capable(mission, kinds)
+    dose = np.asarray(mission.dose, dtype=np.float64)
+    n = len(tour)
+    speed = np.asarray([mission.drones[kd.rep].speed for kd in kinds])
+    want = np.asarray([len(kd.drones) for kd in kinds], dtype=np.float64) * speed
+    best: tuple[float, list[np.ndarray]] = (math.inf, [])
+    for _ in range(SHARE_ROUNDS):
+        edges = np.rint(np.concatenate([[0.0], np.cumsum(want / want.sum())]) * n).astype(int)
+        owner = np.zeros(n, dtype=np.int64)
+        for t in range(len(kinds)):
+            owner[edges[t]:edges[t + 1]] = t
+        bad = ~ok[owner, tour]
+        if bad.any():  # to the first type that can fly it
+            owner[bad] = np.argmax(ok[:, tour[bad]], axis=0)
+        parts = [tour[owner == t] for t in range(len(kinds))]
+        spans = np.asarray([_span(split_part(costs[t], parts[t], kd, dose,
+                                             len(kd.drones) if single else None), kd, single)
+                            for t, kd in enumerate(kinds)])
+        if spans.max() < best[0]:
+            best = (float(spans.max()), parts)
+        sizes = np.asarray([len(p) for p in parts], dtype=np.float64)
+        if len(kinds) == 1 or spans.max() <= 0:
+            break
+        rate = np.where(spans > 0, sizes / np.maximum(spans, 1e-12), want / want.sum() * n)
+        want = 0.5 * want / want.sum() + 0.5 * rate / rate.sum()
+    return best[1]
+
+
+def build_part(sc: SparseCosts, ids_in_order: np.ndarray, kd: DroneType,
+               dose_all: np.ndarray, single: bool, rng: np.random.Generator) -> Part:
+    """A part's sorties from the split of its targets, improved by the local search."""
+    got = split_part(sc, ids_in_order, kd, dose_all, len(kd.drones) if single else None)
+    return _part(sc, kd, ids_in_order, got.sorties, got.limit, single, rng)
+
+
+def _part(sc: SparseCosts, kd: DroneType, ids: np.ndarray, chunks: list[np.ndarray],
+          limit: float, single: bool, rng: np.random.Generator) -> Part:
+    local = np.full(sc.mission.n, -1, dtype=np.int64)
+    local[ids] = np.arange(len(ids))
+    sorties = [local[c].tolist() for c in chunks if len(c)]
+    pairs = np.asarray([(a, b) for s in sorties for a, b in zip(s[:-1], s[1:])],
+                       dtype=np.int64).reshape(-1, 2)
+    near, ncost, base = _local(sc, ids, pairs)
+    dose = np.ascontiguousarray(np.asarray(sc.mission.dose, dtype=np.float64)[ids])
+    spare = len(kd.drones) - len(sorties) if single else max(8, len(sorties) // 10)
+    sol = linked(len(ids), sorties, max(0, spare))
+    part = Part(kd, ids, near, ncost, base, dose, limit, sol)
+    _rebuild(part)
+    order = rng.permutation(len(ids)).astype(np.int64)
+    if not single:  # long routes make each move dear: the search sweeps them (SWEEP)
+        local_search(order, 50 * len(ids), len(ids), *sol.arrays(), *part.args())
+    return part
+
+
+def _rebuild(part: Part) -> None:
+    s = part.sol
+    for r in range(len(s.rwork)):
+        rebuild(r, s.n, s.succ, s.pred, s.route, s.pos, s.legc, s.cumw, s.cuml, s.rwork,
+                s.rload, s.rsize, part.dose, part.near, part.ncost, part.base)
+
+
+def durations(mission: Mission, kinds: list[DroneType], costs: list[SparseCosts],
+              sorties: list[list[int]], own: list[int], work: list[float],
+              load: list[float]) -> np.ndarray:
+    """(sorties, types): each sortie's working time on each type (inf: it cannot fly it).
+    A sortie's own type gives ``work``; another motion class costs its legs anew."""
+    out = np.full((len(sorties), len(kinds)), np.inf)
+    classes: dict[Any, np.ndarray] = {}
+    for t, kd in enumerate(kinds):
+        key = mission.drones[kd.rep].motion_key
+        if key not in classes:
+            w = np.asarray(work, dtype=np.float64).copy()
+            foreign = [s for s in range(len(sorties))
+                       if mission.drones[kinds[own[s]].rep].motion_key != key]
+            if foreign:
+                nodes = [np.r_[0, np.asarray(sorties[s]) + 1, 0] for s in foreign]
+                a = np.concatenate([x[:-1] for x in nodes])
+                b = np.concatenate([x[1:] for x in nodes])
+                c = pair_costs(mission, kd.rep, a, b)
+                cuts = np.cumsum([0, *[len(x) - 1 for x in nodes]])
+                w[foreign] = np.add.reduceat(c, cuts[:-1])
+            classes[key] = w
+        w = classes[key]
+        fits = (w <= kd.limit * (1 + RTOL) + RTOL) & \
+            (np.asarray(load) <= kd.tank * (1 + RTOL) + RTOL)
+        out[fits, t] = w[fits]
+    return out
+
+
+def schedule(mission: Mission, kinds: list[DroneType], costs: list[SparseCosts],
+             parts: list[Part], single: bool) -> tuple[float, list[list[list[int]]]]:
+    """(makespan, sorties per drone) of the parts' sorties."""
+    per_drone: list[list[list[int]]] = [[] for _ in range(mission.m)]
+    if single:
+        span = 0.0
+        for p in parts:
+            s = p.sol
+            routes = [r for r in range(len(s.rwork)) if s.rsize[r]]
+            for k, r in zip(p.kind.drones, routes):
+                per_drone[k] = [p.ids[np.asarray(_walk(s, r), dtype=np.int64)].tolist()]
+                span = max(span, float(s.rwork[r]))
+        return span, per_drone
+    sorties, own, work, load = [], [], [], []
+    for t, p in enumerate(parts):
+        s = p.sol
+        for r in range(len(s.rwork)):
+            if s.rsize[r]:
+                sorties.append(p.ids[np.asarray(_walk(s, r), dtype=np.int64)].tolist())
+                own.append(t)
+                work.append(float(s.rwork[r]))
+                load.append(float(s.rload[r]))
+    dur = durations(mission, kinds, costs, sorties, own, work, load)
+    kind = np.zeros(mission.m, dtype=np.int64)
+    for t, kd in enumerate(kinds):
+        kind[list(kd.drones)] = t
+    swap = np.asarray([d.swap_time for d in mission.drones], dtype=np.float64)
+    groups = assign_mixed(dur, kind, swap)
+    span = 0.0
+    for k, g in enumerate(groups):
+        per_drone[k] = [sorties[i] for i in g]
+        span = max(span, float(dur[g, kind[k]].sum()) + swap[k] * max(0, len(g) - 1))
+    return span, per_drone
+
+
+def _walk(s: Sortied, r: int) -> list[int]:
+    d = s.n + r
+    x, out = int(s.succ[d]), []
+    while x != d:
+        out.append(x)
+        x = int(s.succ[x])
+    return out
+
+
+def recut(part: Part, sc: SparseCosts, rng: np.random.Generator) -> Part | None:
+    """The part's routes joined (each turned to meet the next) and cut again into at most
+    as many routes, the longest as short as possible; None when that is no shorter."""
+    s = part.sol
+    routes = [_walk(s, r) for r in range(len(s.rwork)) if s.rsize[r]]
+    if len(routes) < 2:
+        return None
+    tour: list[int] = []
+    for r in routes:
+        g = part.ids[np.asarray(r, dtype=np.int64)]
+        if tour and len(g) > 1:
+            last = np.asarray([tour[-1], tour[-1]])
+            c = sc.legs(last, np.asarray([g[0], g[-1]]))
+            if c[1] < c[0]:
+                g = g[::-1]
+        tour.extend(g.tolist())
+    now = float(s.rwork[s.rsize > 0].max())
+    kd = part.kind
+    dose = np.asarray(sc.mission.dose, dtype=np.float64)
+    got = split_part(sc, np.asarray(tour, dtype=np.int64), kd, dose, len(kd.drones))
+    if got.limit >= now * (1 - 1e-9):
+        return None
+    return _part(sc, kd, part.ids, got.sorties, got.limit, True, rng)
+
+
+def search(mission: Mission, *, method: str, stop: Stop, seed: int,
+           progress: Progress | None, initial: Plan | None = None) -> Result:
+    """Plan a large mission with a mixed fleet or without limits; see the module doc.
+    ``initial`` (a plan of this mission) gives the parts: each drone's targets go to its
+    type."""
+    t0 = time.perf_counter()
+    rng = np.random.default_rng(seed)
+    mission.check_feasible()
+    kinds = drone_types(mission)
+    single = not mission.has_limits
+    costs = [sparse_costs(mission, kd.rep, K) for kd in kinds]
+    tour = hilbert_order(np.asarray(mission.flight_points[1:, :2])).astype(np.int64)
+    if initial is not None:
+        where = np.full(mission.n, -1, dtype=np.int64)
+        of = {k: t for t, kd in enumerate(kinds) for k in kd.drones}
+        for r in initial.routes:
+            for x in r.sorties:
+                where[np.asarray(x, dtype=np.int64)] = of[r.drone]
+        groups = [tour[where[tour] == t] for t in range(len(kinds))]
+    else:
+        groups = shares(mission, kinds, costs, tour, single)
+    dose = np.asarray(mission.dose, dtype=np.float64)
+    parts = [build_part(costs[t], groups[t], kd, dose, single, rng)
+             for t, kd in enumerate(kinds)]
+    kept = schedule(mission, kinds, costs, parts, single)
+    history = [(time.perf_counter() - t0, kept[0])]
+    values = [p.sol.objective(p.kind.swap) for p in parts]
+    weights = np.asarray([max(1, len(p.ids)) for p in parts], dtype=np.float64)
+    weights /= weights.sum()
+    touched = np.empty(64, dtype=np.int64)
+    iteration, fresh, last_report = 0, False, time.perf_counter()
+    while not stop(history[-1][1]):
+        iteration += 1
+        t = int(rng.choice(len(parts), p=weights)) if len(parts) > 1 else 0
+        p = parts[t]
+        n_t = len(p.ids)
+        if single and iteration % RECUT_EVERY == 0:
+            got = recut(p, costs[t], rng)
+            if got is not None:
+                parts[t] = p = got
+                values[t] = got.sol.objective(p.kind.swap)
+                fresh = True
+        if n_t < 2:
+            continue
+        if single and iteration % 2:  # sweep on a window of the targets
+            lo = int(rng.integers(0, n_t))
+            window = np.roll(np.arange(n_t, dtype=np.int64), -lo)[:SWEEP]
+            local_search(window, SWEEP, n_t, *p.sol.arrays(), *p.args())
+            v = p.sol.objective(p.kind.swap)
+            fresh = fresh or v < values[t] * (1 - 1e-12)
+            values[t] = v
+            continue
+        trial = p.sol.copy()
+        size = min(int(rng.integers(5, 41)), n_t)
+        if touched.shape[0] < size:
+            touched = np.empty(size, dtype=np.int64)
+        removed, back = ruin_recreate(int(rng.integers(0, 2**31 - 1)), size, n_t,
+                                      *trial.arrays(), *p.args(), touched)
+        if back < removed:
+            continue
+        local_search(_around(touched[:back], p.near), 10 * size, n_t, *trial.arrays(),
+                     *p.args())
+        v = trial.objective(p.kind.swap)
+        # threshold acceptance: a little worse is kept early on, nothing worse at the end
+        f = stop.fraction()
+        slack = ACCEPT * (1.0 - (0.0 if f is None else min(1.0, f)))
+        if v <= values[t] * (1 + slack + 1e-12):
+            if not single and np.count_nonzero(trial.rsize == 0) < 2:
+                trial = _relinked(p, trial)
+            fresh = fresh or v < values[t] * (1 - 1e-12)
+            p.sol, values[t] = trial, v
+        if fresh and iteration % SCHEDULE_EVERY == 0:
+            fresh = False
+            got2 = schedule(mission, kinds, costs, parts, single)
+            now = time.perf_counter()
+            if got2[0] < kept[0] * (1 - 1e-12):
+                kept = got2
+                history.append((now - t0, got2[0]))
+            if progress is not None and now - last_report >= 0.5:
+                last_report = now
+                progress(ProgressEvent(method, iteration, now - t0, history[-1][1],
+                                       stop.fraction()))
+    got2 = schedule(mission, kinds, costs, parts, single)
+    if got2[0] < kept[0] * (1 - 1e-12):
+        kept = got2
+        history.append((time.perf_counter() - t0, got2[0]))
+    plan = Plan.from_sorties(mission, kept[1])
+    return Result(plan=plan, method=method, seed=seed, runtime=0.0, iterations=iteration,
+                  history=history,
+                  stats={"phase": "large-field routes" if single else
+                         "large-field mixed-fleet sorties",
+                         "types": len(kinds), "sorties": sum(len(s) for s in kept[1])})
+
+
+def _relinked(part: Part, sol: Sortied) -> Sortied:
+    """``sol`` relinked with fresh empty sorties for the ruin."""
+    sorties = sol.sorties()
+    fresh = linked(len(part.ids), sorties, max(8, len(sorties) // 10))
+    _rebuild(Part(part.kind, part.ids, part.near, part.ncost, part.base, part.dose,
+                  part.limit, fresh))
+    return fresh
