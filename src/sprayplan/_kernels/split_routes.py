@@ -67,7 +67,7 @@ def fewest_routes(legs: np.ndarray, base: np.ndarray, limit: float,
                 r += r & (-r)
     if count[n] >= big:
         return 0, np.zeros(0, dtype=np.int64)
-    k = count[n]
+    k = int(count[n])
     starts = np.empty(k, dtype=np.int64)
     e = n
     q = k - 1

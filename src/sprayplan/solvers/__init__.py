@@ -115,6 +115,22 @@ def _warm_large() -> list[Mission]:
     return out
 
 
+def _warm_mixed() -> list[Mission]:
+    """Tiny missions for the large-field path of mixed fleets: with limits (two types of
+    two motion classes) and without any (one route per drone)."""
+    from ..fleet import Drone
+
+    pts = np.array(_TINY, dtype=np.float64) * 3.0
+    out = []
+    for motion in ("paper", "vehicle"):
+        a = Drone(speed=3.0, endurance=200.0, tank=1.5, swap_time=5.0, motion=motion)
+        b = Drone(speed=2.0, endurance=150.0, tank=1.0, swap_time=8.0, motion=motion)
+        out.append(Mission.build([0, 0, 0], pts, drones=[a, b, b], spray_time=1.0, dose=0.5))
+        out.append(Mission.build([0, 0, 0], pts, drones=[Drone(speed=3.0, motion=motion)] * 2,
+                                 spray_time=1.0))
+    return out
+
+
 def warm_up(method: str) -> None:
     """Compile (or load from numba's cache) every kernel a solve with ``method`` can reach,
     once per process, so that compilation does not eat into a solve's time limit: the
@@ -141,12 +157,18 @@ def warm_up(method: str) -> None:
     if mod.SORTIES == "search":  # the large-field path's kernels, on a tiny field
         try:
             from ..large.bound import sortie_bound
+            from ..large.bound_mixed import mixed_bound
+            from ..large.mixed import search as mixed_search
             from ..large.solve import search as sparse_search
 
             for tiny in _warm_large():
                 sparse_search(tiny, method=mod.NAME, stop=MaxIterations(4), seed=0,
                               progress=None, initial=None)
                 sortie_bound(tiny)
+            for tiny in _warm_mixed():
+                mixed_search(tiny, method=mod.NAME, stop=MaxIterations(4), seed=0,
+                             progress=None, initial=None)
+                mixed_bound(tiny)
         except Exception:
             log.debug("warm-up of the large-field path failed", exc_info=True)
     _WARM.add("bounds")
@@ -177,6 +199,10 @@ def solve(
     """
     mod = _module(method)
     mission.check_feasible()
+    if not (mod.SORTIES == "search" and (large_field(mission) or large_mixed(mission))):
+        from ..large.memory import check_dense
+
+        check_dense(mission, mod.NAME)  # a dense method: fail now if it cannot fit
     if params is None:
         params = mod.Params()
     elif not isinstance(params, mod.Params):
