@@ -152,12 +152,46 @@ def test_mixed_bound_never_exceeds_the_brute_force_optimum(seed, limits):
     assert 0 < max(got.values()) <= opt * (1 + 1e-9)
 
 
-def test_a_dominant_type_lends_its_radial_bound():
-    big = Drone(speed=4.0, endurance=400.0, tank=3.0, swap_time=7.0)
-    small = dataclasses.replace(big, tank=1.5)
-    mis = field(40, 5, [big, small, small])
+@pytest.mark.parametrize("seed", range(6))
+@pytest.mark.parametrize("motion", ["paper", "vehicle"])
+def test_the_strongest_drone_bound_never_exceeds_the_brute_force_optimum(seed, motion):
+    rng = np.random.default_rng(500 + seed)
+    pts = np.column_stack([rng.uniform(-25, 25, (5, 2)), rng.uniform(0, 4, 5)])
+    a = Drone(speed=float(rng.uniform(3, 6)), endurance=float(rng.uniform(90, 160)),
+              tank=float(rng.uniform(1.0, 2.0)), swap_time=float(rng.uniform(0, 20)),
+              motion=motion)
+    b = dataclasses.replace(a, speed=a.speed * float(rng.uniform(0.5, 1.0)),
+                            endurance=a.endurance * float(rng.uniform(0.7, 1.3)),
+                            tank=a.tank * float(rng.uniform(0.5, 1.2)),
+                            swap_time=float(rng.uniform(0, 20)))
+    mis = Mission.build([0, 0, 0], pts, drones=[a, b], spray_time=rng.uniform(0, 3, 5),
+                        dose=rng.uniform(0.2, 0.8, 5))
+    try:
+        mis.check_feasible()
+    except Exception:
+        pytest.skip("infeasible draw")
     got = mixed_bound(mis)
-    assert "sorties" in got and got["sorties"] >= got["work"] * 0.5
+    assert "sorties" in got
+    assert max(got.values()) <= brute_force_fleet(mis) * (1 + 1e-9)
+
+
+def test_vehicle_legs_are_never_slower_at_a_higher_cruise_speed():
+    """The property the strongest-drone bound rests on, on a grid (straight legs: under a
+    height model the blended corners break it by a few ms, so the bound is not used)."""
+    from sprayplan import motion as vehicle_motion
+
+    p = Drone(speed=7.0, motion="vehicle").vehicle
+    h = np.linspace(0.0, 150.0, 61)[:, None, None]
+    dz = np.linspace(0.0, 25.0, 11)[None, :, None]
+    v = np.linspace(1.0, 12.0, 45)[None, None, :]
+    zero = np.zeros_like(dz)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        for up, dn in ((dz, zero), (zero, dz)):
+            t = np.asarray(vehicle_motion.leg_time(p, v, h, up, dn, straight=True))
+            assert np.all(np.diff(t, axis=2) <= 1e-9)
+        for end in ("rtl", "land"):
+            t = np.asarray(vehicle_motion.end_time(p, end, h, 5.0 + dz, v))
+            assert np.all(np.diff(t, axis=2) <= 1e-9)
 
 
 @pytest.mark.parametrize("motion", ["paper", "vehicle"])
