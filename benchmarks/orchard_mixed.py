@@ -16,7 +16,8 @@ peak resident memory (``ru_maxrss``). Per case: the time to the first valid plan
 makespan, sorties and the gap to the lower bound.
 
     python benchmarks/orchard_mixed.py [--n 20000] [--t40 6] [--t20 4] [--time 60]
-        [--methods conventional,hierarchical,greedy] [--sizes 5000,20000] [--cap-gb 8]
+        [--sizes 5000,20000] [--methods conventional,hierarchical,greedy]
+        [--dense-sizes 20000] [--cap-gb 8] [--wall 180]
 """
 
 from __future__ import annotations
@@ -154,6 +155,7 @@ def main() -> None:
     ap.add_argument("--time", type=float, default=60.0, help="the timed runs' limit; 0: none")
     ap.add_argument("--sizes", default="5000,20000", help="first-plan table sizes")
     ap.add_argument("--methods", default="conventional,hierarchical,greedy")
+    ap.add_argument("--dense-sizes", default="20000", help="sizes the other methods run at")
     ap.add_argument("--cap-gb", type=float, default=8.0, help="address-space cap per run")
     ap.add_argument("--wall", type=float, default=180.0, help="wall-clock cap per run (s)")
     ap.add_argument("--seed", type=int, default=0)
@@ -169,8 +171,10 @@ def main() -> None:
     methods = [m for m in args.methods.split(",") if m]
     print("\n## time to the first valid plan (MaxIterations(0))\n")
     print(HEAD)
-    cases = [("mixed", "memetic"), ("free", "memetic")] + [("t40", m) for m in methods]
-    for n in sizes:
+    dense = [int(s) for s in args.dense_sizes.split(",") if s]
+    for n in sorted(set(sizes) | set(dense)):
+        cases = [("mixed", "memetic"), ("free", "memetic")] if n in sizes else []
+        cases += [("t40", m) for m in methods] if n in dense else []
         for fleet, method in cases:
             job = {**common, "n": n, "fleet": fleet, "method": method, "time": None}
             print(row(fleet, method, n, run(job, args.wall)), flush=True)

@@ -257,7 +257,7 @@ def test_one_type_needs_equal_tanks_too(monkeypatch):
 def test_dense_methods_fail_fast_when_their_matrices_cannot_fit(monkeypatch):
     mis = field(40, 1, fleet("paper"))
     need = memory.dense_bytes(mis)
-    assert need == memory.MATRICES * 2 * 41 ** 2 * 8
+    assert need == (memory.MATRICES + memory.PER_CLASS) * 41 ** 2 * 8  # two classes
     monkeypatch.setattr(memory, "available_bytes", lambda: need - 1)
     for method in ("conventional", "hierarchical", "greedy"):
         with pytest.raises(memory.TooLargeError, match=f"{method} method at n = 40"):

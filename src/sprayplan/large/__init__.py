@@ -5,14 +5,16 @@ Above ``LARGE_N`` targets a uniform fleet is planned here: leg costs come from t
 the base need (``costs.py``); tours are cut into sorties by a sparse split, improved by
 target moves between sorties (``_kernels/cvrp.py``) and the sorties assigned to drones by
 a makespan scheduler (``sorties/schedule.py``); the lower bound is the sparse one of
-``bound.py``.
+``bound.py``. A mixed fleet, or one without batteries and tanks, is planned by
+``mixed.py`` (one part of the field per drone type) and bounded by ``bound_mixed.py``;
+``memory.py`` stops the dense methods early when their matrices cannot fit.
 """
 
 from __future__ import annotations
 
 from ..mission import Mission
 
-LARGE_N = 3000  # above this many targets (and for a uniform fleet) the sparse path plans
+LARGE_N = 3000  # above this many targets the sparse paths plan (memetic)
 
 
 def one_type(mission: Mission) -> bool:

@@ -15,7 +15,11 @@ import os
 from ..errors import InfeasibleError, Option, mention
 from ..mission import Mission
 
-MATRICES = 6  # dense square float64 arrays alive at once per motion class, at most
+# dense (n + 1)^2 float64 arrays at the peak of a solve: 40-42 measured for greedy,
+# conventional and hierarchical at n = 2000 (one motion class, orchard field, vehicle
+# model; the sorties phase and the dense bounds included), 46 for two classes
+MATRICES = 40
+PER_CLASS = 6  # more for each further motion class
 
 
 class TooLargeError(InfeasibleError):
@@ -25,11 +29,10 @@ class TooLargeError(InfeasibleError):
 def dense_bytes(mission: Mission) -> int:
     """Bytes of the dense matrices a dense method holds for ``mission``."""
     classes = len(mission.motion_classes()[0])
-    return MATRICES * classes * (mission.n + 1) ** 2 * 8
+    return (MATRICES + PER_CLASS * (classes - 1)) * (mission.n + 1) ** 2 * 8
 
 
-def available_bytes() -> int | None:
-    """Memory the system can give without swapping (``MemAvailable``), None when unknown."""
+def _system_bytes() -> int | None:
     try:
         with open("/proc/meminfo", encoding="ascii") as f:
             for line in f:
@@ -41,6 +44,28 @@ def available_bytes() -> int | None:
         return int(os.sysconf("SC_AVPHYS_PAGES")) * int(os.sysconf("SC_PAGE_SIZE"))
     except (ValueError, OSError, AttributeError):
         return None
+
+
+def _address_space_left() -> int | None:
+    """What this process's address-space limit (``ulimit -v``) still allows, if it has one."""
+    try:
+        import resource
+
+        soft = resource.getrlimit(resource.RLIMIT_AS)[0]
+        if soft == resource.RLIM_INFINITY:
+            return None
+        with open("/proc/self/statm", encoding="ascii") as f:
+            used = int(f.read().split()[0]) * int(os.sysconf("SC_PAGE_SIZE"))
+        return max(0, int(soft) - used)
+    except (ImportError, OSError, ValueError, IndexError):
+        return None
+
+
+def available_bytes() -> int | None:
+    """Memory a solve can still take: the system's without swapping (``MemAvailable``),
+    and no more than this process's address-space limit leaves; None when unknown."""
+    known = [x for x in (_system_bytes(), _address_space_left()) if x is not None]
+    return min(known) if known else None
 
 
 def _gb(x: float) -> str:
