@@ -55,6 +55,7 @@ from .solve import (
 SHARE_ROUNDS = 6  # rounds of part sizes towards equal makespans
 RECUT_EVERY = 200  # iterations between min-max re-cuts of a part (no limits)
 SWEEP = 500  # targets per local-search window (no limits)
+MEMO_MAX = 200_000  # sorties' costs on other motion classes kept between schedules
 
 
 @dataclass(frozen=True)
@@ -279,17 +280,27 @@ def _rebuild(part: Part) -> None:
 
 def durations(mission: Mission, kinds: list[DroneType], costs: list[SparseCosts],
               sorties: list[list[int]], own: list[int], work: list[float],
-              load: list[float]) -> np.ndarray:
+              load: list[float], memo: dict[Any, float] | None = None) -> np.ndarray:
     """(sorties, types): each sortie's working time on each type (inf: it cannot fly it).
-    A sortie's own type gives ``work``; another motion class costs its legs anew."""
+    A sortie's own type gives ``work``; another motion class costs its legs anew (kept in
+    ``memo`` by class and sortie)."""
     out = np.full((len(sorties), len(kinds)), np.inf)
     classes: dict[Any, np.ndarray] = {}
+    memo = {} if memo is None else memo
+    if len(memo) > MEMO_MAX:
+        memo.clear()
     for t, kd in enumerate(kinds):
         key = mission.drones[kd.rep].motion_key
         if key not in classes:
             w = np.asarray(work, dtype=np.float64).copy()
-            foreign = [s for s in range(len(sorties))
-                       if mission.drones[kinds[own[s]].rep].motion_key != key]
+            foreign = []
+            for s in range(len(sorties)):
+                if mission.drones[kinds[own[s]].rep].motion_key != key:
+                    got = memo.get((key, tuple(sorties[s])))
+                    if got is None:
+                        foreign.append(s)
+                    else:
+                        w[s] = got
             if foreign:
                 nodes = [np.r_[0, np.asarray(sorties[s]) + 1, 0] for s in foreign]
                 a = np.concatenate([x[:-1] for x in nodes])
@@ -297,6 +308,8 @@ def durations(mission: Mission, kinds: list[DroneType], costs: list[SparseCosts]
                 c = pair_costs(mission, kd.rep, a, b)
                 cuts = np.cumsum([0, *[len(x) - 1 for x in nodes]])
                 w[foreign] = np.add.reduceat(c, cuts[:-1])
+                for s in foreign:
+                    memo[(key, tuple(sorties[s]))] = float(w[s])
             classes[key] = w
         w = classes[key]
         fits = (w <= kd.limit * (1 + RTOL) + RTOL) & \
@@ -306,8 +319,9 @@ def durations(mission: Mission, kinds: list[DroneType], costs: list[SparseCosts]
 
 
 def schedule(mission: Mission, kinds: list[DroneType], costs: list[SparseCosts],
-             parts: list[Part], single: bool) -> tuple[float, list[list[list[int]]]]:
-    """(makespan, sorties per drone) of the parts' sorties."""
+             parts: list[Part], single: bool, memo: dict[Any, float] | None = None
+             ) -> tuple[float, list[list[list[int]]]]:
+    """(makespan, sorties per drone) of the parts' sorties (``memo``: see ``durations``)."""
     per_drone: list[list[list[int]]] = [[] for _ in range(mission.m)]
     if single:
         span = 0.0
@@ -327,7 +341,7 @@ def schedule(mission: Mission, kinds: list[DroneType], costs: list[SparseCosts],
                 own.append(t)
                 work.append(float(s.rwork[r]))
                 load.append(float(s.rload[r]))
-    dur = durations(mission, kinds, costs, sorties, own, work, load)
+    dur = durations(mission, kinds, costs, sorties, own, work, load, memo)
     kind = np.zeros(mission.m, dtype=np.int64)
     for t, kd in enumerate(kinds):
         kind[list(kd.drones)] = t
@@ -398,7 +412,8 @@ def search(mission: Mission, *, method: str, stop: Stop, seed: int,
     dose = np.asarray(mission.dose, dtype=np.float64)
     parts = [build_part(costs[t], groups[t], kd, dose, single, rng)
              for t, kd in enumerate(kinds)]
-    kept = schedule(mission, kinds, costs, parts, single)
+    memo: dict[Any, float] = {}
+    kept = schedule(mission, kinds, costs, parts, single, memo)
     history = [(time.perf_counter() - t0, kept[0])]
     values = [p.sol.objective(p.kind.swap) for p in parts]
     weights = np.asarray([max(1, len(p.ids)) for p in parts], dtype=np.float64)
@@ -447,7 +462,7 @@ def search(mission: Mission, *, method: str, stop: Stop, seed: int,
             p.sol, values[t] = trial, v
         if fresh and iteration % SCHEDULE_EVERY == 0:
             fresh = False
-            got2 = schedule(mission, kinds, costs, parts, single)
+            got2 = schedule(mission, kinds, costs, parts, single, memo)
             now = time.perf_counter()
             if got2[0] < kept[0] * (1 - 1e-12):
                 kept = got2
@@ -456,7 +471,7 @@ def search(mission: Mission, *, method: str, stop: Stop, seed: int,
                 last_report = now
                 progress(ProgressEvent(method, iteration, now - t0, history[-1][1],
                                        stop.fraction()))
-    got2 = schedule(mission, kinds, costs, parts, single)
+    got2 = schedule(mission, kinds, costs, parts, single, memo)
     if got2[0] < kept[0] * (1 - 1e-12):
         kept = got2
         history.append((time.perf_counter() - t0, got2[0]))
