@@ -9,7 +9,9 @@ apart, a gentle hill, DOSE L per tree at FLOW L/min, the base off the south edge
   a min-max mTSP),
 - ``t40``: m T40s, planned by each of the other methods (``--methods``).
 
-Each solve runs in a fresh subprocess (kernels compiled and cached before its clock
+"run s" is the whole solve (the lower bound, the search, the validation); the first
+plan's time in the timed runs is on the search's clock, after the bound. Each solve runs
+in a fresh subprocess (kernels compiled and cached before its clock
 starts) under an address-space cap (``--cap-gb``) and a wall-clock cap, and reports its
 peak resident memory (``ru_maxrss``). Per case: the time to the first valid plan
 (``MaxIterations(0)``) or how it failed; then, for the sparse cases, a ``--time`` s run:
@@ -99,7 +101,7 @@ def child(job: dict) -> dict:  # type: ignore[type-arg]
         out.update(status="MemoryError", solve_s=time.perf_counter() - t0, peak_mb=_peak_mb())
         return out
     except Exception as e:
-        out.update(status=f"{type(e).__name__}: {str(e)[:70]}",
+        out.update(status=f"{type(e).__name__}: {e}",
                    solve_s=time.perf_counter() - t0, peak_mb=_peak_mb())
         return out
     out["solve_s"] = time.perf_counter() - t0
@@ -190,7 +192,8 @@ def main() -> None:
                 hist = r["history"]
                 print(f"{'':<7} first plan at {hist[0][0]:.1f} s ({hist[0][1]:.1f} s), "
                       f"{len(hist) - 1} improvements, {r['sorties']} sorties, "
-                      f"lower bound {r['bound']:.1f} s; {r['phase']}")
+                      f"lower bound {r['bound']:.1f} s; {r['phase']} (search clock: after "
+                      f"the bound)")
 
 
 if __name__ == "__main__":
