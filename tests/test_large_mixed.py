@@ -278,3 +278,19 @@ def test_cli_says_it_in_one_line_with_exit_code_3(tmp_path, capsys, monkeypatch)
     line = [x for x in err.splitlines() if "needs about" in x]
     assert len(line) == 1 and "n = 3" in line[0] and "--method memetic" in line[0]
     assert "Traceback" not in err and not out.exists()
+
+
+@pytest.mark.parametrize("seed", [2, 3, 6, 11])
+def test_dense_bounds_stay_below_the_optimum_when_tanks_differ_in_one_motion_class(seed):
+    """The radial sorties bound takes one drone's tank for the whole fleet: with the
+    small tank first it once overshot the optimum by up to 63 %."""
+    from sprayplan.bounds import bounds
+
+    rng = np.random.default_rng(seed)
+    pts = np.column_stack([rng.uniform(-25, 25, (5, 2)), rng.uniform(0, 4, 5)])
+    big = Drone(speed=4.0, endurance=float(rng.uniform(80, 160)), tank=2.0, swap_time=10.0)
+    small = dataclasses.replace(big, tank=0.8)
+    mis = Mission.build([0, 0, 0], pts, drones=[small, big], spray_time=1.0,
+                        dose=rng.uniform(0.3, 0.8, 5))
+    mis.check_feasible()
+    assert max(bounds(mis).values()) <= brute_force_fleet(mis) * (1 + 1e-9)
