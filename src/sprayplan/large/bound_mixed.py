@@ -229,7 +229,12 @@ def mixed_bound(mission: Mission) -> dict[str, float]:
     if best is not None and mission.has_limits and mission.n >= 2:
         from .bound import sortie_bound
 
-        out["sorties"] = sortie_bound(mission.replace(drones=(best,) * mission.m))["makespan"]
+        strong = mission.replace(drones=(best,) * mission.m)
+        # the same field and leg model: what the mission keeps for that class holds
+        for key, value in mission._cache.items():
+            if key in ("points", "legs") or (isinstance(key, tuple) and best.motion_key in key):
+                strong._cache.setdefault(key, value)
+        out["sorties"] = sortie_bound(strong)["makespan"]
     else:  # (the radial bound above is the stronger where it holds)
         out["assignment"] = assignment_bound(mission)
     return out
