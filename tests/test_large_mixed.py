@@ -294,3 +294,13 @@ def test_dense_bounds_stay_below_the_optimum_when_tanks_differ_in_one_motion_cla
                         dose=rng.uniform(0.3, 0.8, 5))
     mis.check_feasible()
     assert max(bounds(mis).values()) <= brute_force_fleet(mis) * (1 + 1e-9)
+
+
+def test_mixed_search_starts_from_a_plan():
+    mis = field(80, 6, fleet("paper"))
+    first = search(mis, method="memetic", stop=MaxIterations(10), seed=0, progress=None).plan
+    runs = [search(mis, method="memetic", stop=MaxIterations(10), seed=0, progress=None,
+                   initial=first).plan for _ in range(2)]
+    plan = validate(runs[0])
+    assert runs[0].routes == runs[1].routes
+    assert sorted(t for r in plan.routes for s in r.sorties for t in s) == list(range(mis.n))
