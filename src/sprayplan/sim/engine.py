@@ -464,6 +464,8 @@ class Simulator:
             if not (self.alive[k] and self.joined[k]):
                 continue
             st, prefix, added = self._start(k, t, busy)
+            if st.airborne:
+                st.heading = self._course(k, prefix)
             starts.append(st)
             kept[k] = (prefix, added)
         pool = [x for x in range(mission.n) if x not in self.sprays and x not in busy]
@@ -477,7 +479,7 @@ class Simulator:
                 prefix = []
             if st.airborne:
                 segs = self._build(k, st.ready, st.node, st.point, st.battery, st.tank,
-                                   dp.first, dp.sorties, True, self._course(k, prefix))
+                                   dp.first, dp.sorties, True, st.heading)
             else:
                 segs = self._build(k, st.ready, 0, st.point, st.battery, st.tank, None,
                                    dp.sorties, False)

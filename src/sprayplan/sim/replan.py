@@ -22,11 +22,15 @@ How:
    time from where it is. Then ruin-and-recreate rounds (remove a target and its nearest
    neighbours, regret-insert them, local search) while the latency budget lasts.
 5. Each drone's target order is cut into sorties by an exact dynamic programme over its
-   battery and tank (``sorties.split.split_drone``) with the real leg times, so the reported
-   completion time is what the simulator will fly.
+   battery and tank (``sorties.split.split_drone``) with the matrices' leg times (a 90° turn
+   at every stop). The cut is then timed as it is flown (``flown_works``: the route times,
+   ``Mission.route_leg_times``, with the real turn at each stop from the drone's heading);
+   if a sortie breaks its battery by them, the cut is made again on leg times that bound
+   every real one (``upper_times``: the largest turn, 180°, at every stop that can turn),
+   which every sortie then fits by its real times too. The reported finish is the flown one.
 
 The local search sees one route per drone (no battery limit); the sortie cut and the
-candidate comparison in step 4 use the exact times.
+candidate comparison in step 4 use the flown times.
 """
 
 from __future__ import annotations
@@ -40,6 +44,8 @@ import numpy as np
 from .._kernels.local_search import local_search
 from .._kernels.routes import refresh_route
 from ..mission import Mission
+from ..motion import turns as vehicle_turns
+from ..motion.model import MEAN_TURN_DEG
 from ..routing import neighbour_lists
 from ..sorties.split import split_drone
 from . import fleet_view as fv
@@ -60,6 +66,8 @@ class Start:
     factor: battery drain factor (1 = as planned).
     sequence: the targets it was going to spray, in order (the warm start).
     idle_end: when it is done if it gets no more work (airborne: its landing).
+    heading: the heading it flies at ``ready`` (degrees from north; None: not known), which
+        fixes the turn at its first stop.
     """
 
     drone: int
@@ -71,6 +79,7 @@ class Start:
     factor: float = 1.0
     sequence: list[int] = field(default_factory=list)
     idle_end: float = 0.0
+    heading: float | None = None
 
     @property
     def airborne(self) -> bool:
@@ -241,9 +250,16 @@ class _Problem:
             e, res = fv.endurance(d), fv.reserve(d)
             usable = (e - res) / s.factor
             usable0 = 0.0 if home_first[r] else (s.battery - res) / s.factor
+            limits = (usable0, s.tank, usable, fv.tank(d), fv.swap_time(d))
             finish, first, sorties = split_drone(
                 mission.time_matrix(s.drone), tau, dose, seq, self.rows[r], s.ready,
-                s.airborne, usable0, s.tank, usable, fv.tank(d), fv.swap_time(d))
+                s.airborne, *limits)
+            if d.flies_vehicle:  # time the cut as flown; cut again on bounding times if needed
+                w0, ws = flown_works(mission, s, first, sorties)
+                if not _fit(first, w0, ws, usable0, usable):
+                    first, sorties = _upper_cut(mission, s, seq, self.rows[r], *limits)
+                    w0, ws = flown_works(mission, s, first, sorties)
+                finish = _finish(s, w0, ws, fv.swap_time(d))
             if not seq:
                 finish = s.idle_end if not s.airborne else finish
             out.append(DronePlan(s.drone, first, sorties, finish, home_first[r]))
@@ -256,6 +272,107 @@ def start_row(mission: Mission, s: Start) -> np.ndarray:
         return np.asarray(mission.time_matrix(s.drone)[s.node])
     d = mission.drones[s.drone]
     return np.asarray(d.travel_time(np.asarray(s.point)[None, :], mission.flight_points))
+
+
+# flown times -------------------------------------------------------------------------------
+def flown_works(mission: Mission, s: Start, first: list[int], sorties: list[list[int]]
+                ) -> tuple[float, list[float]]:
+    """Working seconds (flight + hover) of what ``s`` flies, as the simulator flies it:
+    (its open sortie from the start home, 0 for a drone at the base; each closed sortie).
+
+    The route times (``Mission.route_leg_times``) of one path through it all (a take-off
+    forgets the heading): from a node the first leg turns from ``s.heading``; from a
+    point in the air (paper legs) the leg to the first target, or home, is straight.
+    """
+    k = s.drone
+    hold = mission.node_spray_time
+    path: list[int] = []
+    lead = 0.0
+    if s.airborne and s.node is not None:
+        path = [s.node]
+    elif s.airborne:
+        row = start_row(mission, s)
+        lead = float(row[first[0] + 1] + hold[first[0] + 1] if first else row[0])
+    if s.airborne:
+        path += [x + 1 for x in first] + [0]
+    for so in sorties:
+        if not path:
+            path = [0]
+        path += [x + 1 for x in so] + [0]
+    nodes = np.asarray(path, dtype=np.int64)
+    heading = s.heading if s.airborne and s.node is not None else None
+    legs = mission.route_leg_times(k, nodes, heading) if len(nodes) > 1 else np.zeros(0)
+    work = legs + hold[nodes[1:]]
+    sizes = [len(so) + 1 for so in sorties]
+    if s.airborne:
+        n_open = len(first) + (1 if s.node is not None else 0)
+        sizes.insert(0, n_open)
+    bounds = np.concatenate([[0], np.cumsum(sizes)]).astype(np.int64)
+    csum = np.concatenate([[0.0], np.cumsum(work)])
+    parts = (csum[bounds[1:]] - csum[bounds[:-1]]).tolist()
+    if not s.airborne:
+        return 0.0, parts
+    return lead + parts[0], parts[1:]
+
+
+def _fit(first: list[int], w0: float, ws: list[float], usable0: float, usable: float) -> bool:
+    ok = all(w <= usable * (1 + RTOL) + RTOL for w in ws)
+    return ok and (not first or w0 <= usable0 * (1 + RTOL) + RTOL)
+
+
+def _finish(s: Start, w0: float, ws: list[float], swap: float) -> float:
+    """Landing of the last sortie: the open one, then a swap before each closed one (for a
+    drone at the base, none before its first)."""
+    pays = len(ws) if s.airborne else max(len(ws) - 1, 0)
+    return s.ready + w0 + math.fsum(ws) + swap * pays
+
+
+def upper_times(mission: Mission, drone: int, nodes: np.ndarray) -> np.ndarray:
+    """Leg times among ``nodes`` (node ids) that no flown leg exceeds: the matrix's plus the
+    most a turn can add (180° against the matrix's 90°) on every leg that can start with a
+    known turn (it moves horizontally and does not leave the base; a straight-leg return to
+    the base has none)."""
+    t = np.asarray(mission.time_matrix(drone))[np.ix_(nodes, nodes)]
+    return t + _turn_mask(mission, nodes[:, None], nodes[None, :]) * _most(mission, drone)
+
+
+def _turn_mask(mission: Mission, a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """1 where a leg a -> b (node ids, broadcast) can start with a known turn, else 0."""
+    a, b = np.broadcast_arrays(np.asarray(a, dtype=np.int64), np.asarray(b, dtype=np.int64))
+    p = mission.flight_points
+    moving = np.hypot(p[b, 0] - p[a, 0], p[b, 1] - p[a, 1]) > vehicle_turns.HORIZONTAL_EPS
+    can = moving & (a != 0)
+    if mission.heights is None:
+        can &= b != 0
+    return can.astype(np.float64)
+
+
+def _upper_cut(mission: Mission, s: Start, seq: list[int], row: np.ndarray, usable0: float,
+               tank0: float, usable: float, cap: float, swap: float
+               ) -> tuple[list[int], list[list[int]]]:
+    """``split_drone`` over ``upper_times`` (on the nodes of ``seq`` alone): every sortie
+    it makes fits its battery by its flown times. A single-target sortie's bound is its
+    flown time, so the cut exists whenever each target fits a sortie of its own."""
+    nodes = np.concatenate([[0], np.asarray(seq, dtype=np.int64) + 1])
+    times = upper_times(mission, s.drone, nodes)
+    row_c = np.asarray(row)[nodes]
+    if s.airborne and s.node is not None:  # its first leg turns from its heading
+        row_c = row_c + _turn_mask(mission, np.full(len(nodes), s.node), nodes) \
+            * _most(mission, s.drone)
+    tau = np.asarray(mission.hold_time)[seq]
+    dose = fv.dose(mission)[seq]
+    _, first, sorties = split_drone(times, tau, dose, list(range(len(seq))), row_c, s.ready,
+                                    s.airborne, usable0, tank0, usable, cap, swap)
+    return [seq[i] for i in first], [[seq[i] for i in so] for so in sorties]
+
+
+def _most(mission: Mission, drone: int) -> float:
+    """The most a turn adds to a leg's matrix time (180° against 90°), s."""
+    d = mission.drones[drone]
+    v = d.vehicle
+    if v is None or not d.flies_vehicle:
+        return 0.0
+    return float(v.SPRAYPLAN_TURN_DELAY * (180.0 - MEAN_TURN_DEG) / 180.0)
 
 
 def _key(plans: list[DronePlan]) -> tuple[float, float]:
@@ -288,6 +405,10 @@ def replan(mission: Mission, t: float, starts: list[Start], pool: list[int], *,
         e, res = fv.endurance(d), fv.reserve(d)
         usable = (e - res) / s.factor
         trip = tm[0, idx + 1] + tau[idx] + tm[idx + 1, 0]
+        if d.flies_vehicle and len(idx):  # as flown: the turn back at the target
+            out_back = np.stack([np.zeros_like(idx), idx + 1], axis=1).ravel()
+            legs = mission.route_leg_times(s.drone, np.append(out_back, 0))
+            trip = legs.reshape(-1, 2).sum(axis=1) + tau[idx]
         reach[r] = (trip <= usable * (1 + RTOL) + RTOL) & (dose[idx] <= fv.tank(d) * (1 + RTOL))
         hf = False
         if s.airborne and len(pool) and math.isfinite(s.battery):
