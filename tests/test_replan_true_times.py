@@ -96,6 +96,9 @@ def test_upper_times_bound_every_flown_leg():
         mission = _mission(xy, heights=heights)
         nodes = np.arange(mission.n + 1)
         up = upper_times(mission, 0, nodes)
+        for x in range(1, mission.n + 1):  # a single-target sortie's bound is its flown time
+            legs = mission.route_leg_times(0, [0, x, 0], None)
+            assert legs.sum() == pytest.approx(up[0, x] + up[x, 0], rel=1e-12)
         for _ in range(50):
             path = [0, *(rng.permutation(mission.n)[:5] + 1), 0]
             legs = mission.route_leg_times(0, path, None)

@@ -51,6 +51,7 @@ from ..sorties.split import split_drone
 from . import fleet_view as fv
 
 LS_CHUNK = 300  # local-search moves between two looks at the clock
+MEMO_MAX = 20_000  # drone cuts remembered over the rounds of one re-plan
 RTOL = 1e-9
 
 
@@ -159,6 +160,7 @@ class _Problem:
         if p >= 2 and k > 0:
             neigh[: p + 1] = neighbour_lists(np.ascontiguousarray(cost[: p + 1, : p + 1]), k)
         self.neigh = neigh
+        self.memo: dict[tuple[int, tuple[int, ...]], tuple[float, list[int], list[list[int]]]] = {}
 
     def route_cost(self, route: list[int]) -> float:
         r = np.asarray(route, dtype=np.int64)
@@ -247,6 +249,12 @@ class _Problem:
         for r, s in enumerate(self.starts):
             d = mission.drones[s.drone]
             seq = [self.served[v - 1] for v in routes[r][1:-1]]
+            key = (r, tuple(seq))
+            if key in self.memo:  # a route the rounds left as it was: the same cut
+                finish, first, sorties = self.memo[key]
+                out.append(DronePlan(s.drone, list(first), [list(x) for x in sorties], finish,
+                                     home_first[r]))
+                continue
             e, res = fv.endurance(d), fv.reserve(d)
             usable = (e - res) / s.factor
             usable0 = 0.0 if home_first[r] else (s.battery - res) / s.factor
@@ -262,6 +270,8 @@ class _Problem:
                 finish = _finish(s, w0, ws, fv.swap_time(d))
             if not seq:
                 finish = s.idle_end if not s.airborne else finish
+            if len(self.memo) < MEMO_MAX:
+                self.memo[key] = (finish, list(first), [list(x) for x in sorties])
             out.append(DronePlan(s.drone, first, sorties, finish, home_first[r]))
         return out
 
@@ -405,10 +415,9 @@ def replan(mission: Mission, t: float, starts: list[Start], pool: list[int], *,
         e, res = fv.endurance(d), fv.reserve(d)
         usable = (e - res) / s.factor
         trip = tm[0, idx + 1] + tau[idx] + tm[idx + 1, 0]
-        if d.flies_vehicle and len(idx):  # as flown: the turn back at the target
-            out_back = np.stack([np.zeros_like(idx), idx + 1], axis=1).ravel()
-            legs = mission.route_leg_times(s.drone, np.append(out_back, 0))
-            trip = legs.reshape(-1, 2).sum(axis=1) + tau[idx]
+        if d.flies_vehicle:  # as flown: the leg out has no known turn, the leg back 180°
+            trip = trip + _turn_mask(mission, idx + 1, np.zeros_like(idx)) * _most(mission,
+                                                                                  s.drone)
         reach[r] = (trip <= usable * (1 + RTOL) + RTOL) & (dose[idx] <= fv.tank(d) * (1 + RTOL))
         hf = False
         if s.airborne and len(pool) and math.isfinite(s.battery):
