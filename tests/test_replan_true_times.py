@@ -16,8 +16,9 @@ from sprayplan.fleet import Drone
 from sprayplan.heights import HeightModel
 from sprayplan.mission import Mission
 from sprayplan.sim import Event, Start, check_history, replan, simulate
-from sprayplan.sim.replan import upper_times
+from sprayplan.sim.replan import _Problem, upper_times
 from sprayplan.solvers import MaxIterations
+from sprayplan.sorties.split import split_drone
 
 
 def _zigzag(k: int) -> np.ndarray:
@@ -130,3 +131,29 @@ def test_after_a_failure_each_drone_lands_when_the_re_plan_said():
             gap += abs(float(mission.route_leg_times(dp.drone, nodes).sum()) - ninety)
     assert gap > 1.0
     assert h.completion == pytest.approx(rec.makespan, rel=1e-12)
+
+
+def test_a_cut_the_90_degree_figures_fit_and_the_real_turns_break_is_made_again():
+    xy = _zigzag(10)
+    free = _mission(xy)
+    order = list(range(free.n))
+    nodes = [0, *(x + 1 for x in order), 0]
+    ninety = float(free.leg_times(0, np.asarray(nodes[:-1]), np.asarray(nodes[1:])).sum())
+    real = float(free.route_leg_times(0, nodes).sum())
+    hold = float(free.hold_time.sum())
+    assert real > ninety + 1.0
+    lim = hold + 0.5 * (ninety + real)  # the 90° figures fit one sortie, the real turns do not
+    mission = _mission(xy, endurance=lim, swap_time=30.0)
+    tm = mission.time_matrix(0)
+    _, _, old = split_drone(tm, mission.hold_time, np.zeros(mission.n), order, tm[0], 0.0,
+                            False, 0.0, math.inf, lim, math.inf, 30.0)
+    assert old == [order]
+    s = Start(0, 0.0, 0, np.asarray(mission.base), lim, math.inf, 1.0, order, 0.0)
+    prob = _Problem(mission, 0.0, [s], order, np.ones((1, mission.n + 1), dtype=bool), [False])
+    dp = prob.split([[prob.p + 1, *(x + 1 for x in order), 0]], [False])[0]
+    assert len(dp.sorties) == 2 and dp.targets == order  # cut again, the order kept
+    assert dp.finish == pytest.approx(_check_plan(mission, s, dp), rel=1e-12)
+    # the whole re-plan may reorder instead; its sorties fit all the same
+    res = replan(mission, 0.0, [s], order, budget=30.0, rounds=0, seed=0)
+    assert res.plans[0].finish == pytest.approx(_check_plan(mission, s, res.plans[0]),
+                                                rel=1e-12)
