@@ -31,6 +31,7 @@ import numpy as np
 
 import sprayplan as sp
 from sprayplan.io import read_mission
+from sprayplan.options import MissionOptions
 from sprayplan.solvers import memetic
 
 sys.path.insert(0, os.path.dirname(__file__))
@@ -47,7 +48,7 @@ VARIANTS = {"new": memetic.Params(),
 def _run(task: tuple[str, str, int, float, int, str]) -> tuple[float, float]:
     """One solve: (makespan, time of the last improvement)."""
     folder, name, m, budget, seed, variant = task
-    mission = read_mission(Path(folder) / f"{name}.tsp", drones=m)
+    mission = read_mission(Path(folder) / f"{name}.tsp", MissionOptions(drones=m))
     sp.solvers.warm_up("memetic")
     res = sp.solve(mission, "memetic", time_limit=budget, seed=seed, params=VARIANTS[variant])
     sp.validate(res.plan)
