@@ -38,6 +38,7 @@ import numpy as np
 
 from .._kernels.local_search import local_search, local_search_active
 from .._kernels.oropt import or_opt_route
+from .._kernels.route_tsp import near_lists, sub_matrix, tsp_ils
 from .._kernels.routes import load_routes, refresh_route
 from .._kernels.split_fast import split_auto
 from .._kernels.tours import broken_pairs, nearest_neighbour, order_crossover, route_links
@@ -90,6 +91,16 @@ class Params(FromFile):
     kick_every: then one iteration in this many is a batch of kicks (``kick_steps``
         ruin-and-recreate steps on the best, as the large fields' ILS), the others children.
     kick_steps: steps per batch of kicks.
+    route_tsp: on fields of at least ``ils_from`` targets, one batch in ``route_tsp_every``
+        of the ILS is instead an iterated TSP search (``_kernels/route_tsp.py``) on every
+        route of at least ``route_tsp_from`` targets of the best solution, the local search
+        from the changed links (which moves targets off the longest route), and again while
+        the makespan drops (else the search is as without it).
+    route_tsp_from: shortest route given the TSP search.
+    route_tsp_every: one ILS batch in this many is the TSP phase.
+    route_tsp_kicks: kicks per node of a route per TSP search.
+    route_tsp_window: longest segment a kick moves.
+    route_tsp_near: candidate-list length of the TSP search.
     """
 
     population: int = 25
@@ -110,6 +121,12 @@ class Params(FromFile):
     kick_after: int | None = 0
     kick_every: int = 4
     kick_steps: int = 20
+    route_tsp: bool = True
+    route_tsp_from: int = 100
+    route_tsp_every: int = 3
+    route_tsp_kicks: int = 30
+    route_tsp_window: int = 30
+    route_tsp_near: int = 10
 
     def __post_init__(self) -> None:
         if self.default_patience is not None and self.default_patience < 1:
@@ -117,7 +134,8 @@ class Params(FromFile):
         if self.kick_after is not None and self.kick_after < 0:
             raise ValueError("memetic: kick_after must be >= 0 or None")
         for name in ("population", "generation", "neighbours", "restart_after", "max_moves",
-                     "or_opt_len", "kick_every", "kick_steps"):
+                     "or_opt_len", "kick_every", "kick_steps", "route_tsp_from", "route_tsp_every",
+                     "route_tsp_kicks", "route_tsp_window", "route_tsp_near"):
             if int(getattr(self, name)) < 1:
                 raise ValueError(f"memetic: {name} must be >= 1")
         if not 0 <= self.elite <= self.population:
@@ -486,6 +504,51 @@ class _Search:
             return None
         return self._from_arrays(found[0], found[1], found[3])
 
+    # iterated TSP search on the long routes of the best solution --------------------
+    def _tsp_routes(self, arr: tuple[np.ndarray, ...]) -> bool:
+        """The TSP search on every long route (longest first); True if one got shorter."""
+        routes, lens, pre, rcost, route_of, pos = arr
+        p = self.params
+        better = False
+        for r in np.argsort(-rcost, kind="stable"):
+            ln = int(lens[r])
+            if ln < p.route_tsp_from or routes[r, 0] != 0 or self.halt():
+                continue
+            nodes = routes[r, : ln + 1].copy()
+            d = sub_matrix(self.cost, nodes)
+            tour = np.arange(ln + 1, dtype=np.int64)
+            kicks = self.rng.integers(0, 2**31, size=(p.route_tsp_kicks * (ln + 1), 3))
+            value = tsp_ils(d, near_lists(d, p.route_tsp_near), tour, kicks, p.route_tsp_window)
+            if value < rcost[r] * (1 - 1e-12):
+                tour = np.roll(tour, -int(np.flatnonzero(tour == 0)[0]))
+                routes[r, 1 : ln + 1] = nodes[tour[1:]]
+                refresh_route(self.cost, routes, lens, pre, rcost, route_of, pos, int(r))
+                better = True
+        return better
+
+    def tsp_phase(self, best: Individual) -> Individual | None:
+        """The TSP search on the long routes of ``best``, then the local search from the
+        changed links, while the makespan drops; the better solution if one was found."""
+        start = self._arrays_of(best)
+        arr = tuple(a.copy() for a in start)
+        at = float(arr[3].max())
+        for _ in range(4):
+            before = tuple(a.copy() for a in arr)
+            if not self._tsp_routes(arr) or self.halt():
+                break
+            order = self.rng.permutation(self.targets)
+            local_search_active(self.cost, self.neigh, *arr, order, self.limit,
+                                self.params.max_moves, self._changed_links(before, arr))
+            if self.params.or_opt:
+                self._alternate(arr, order, self._changed_links(before, arr))
+            now = float(arr[3].max())
+            if not now < at * (1 - 1e-9):
+                break
+            at = now
+        if (float(arr[3].max()), float(arr[3].sum())) < best.key:
+            return self._from_arrays(arr[0], arr[1], arr[3])
+        return None
+
     def plan(self, ind: Individual) -> Plan:
         return Plan.from_tours(self.mission, [[int(t) - 1 for t in r] for r in ind.routes])
 
@@ -542,7 +605,10 @@ def run(mission: Mission, *, params: Params, stop: Stop | None, seed: int,
         since_best += 1
         large = mission.n >= params.ils_from
         kicks = params.kick_after is not None and since_best >= params.kick_after
-        if best is not None and ((large and iteration % 2 == 0)
+        tsp_due = large and params.route_tsp and iteration % (2 * params.route_tsp_every) == 2
+        if best is not None and tsp_due:
+            offer(search.tsp_phase(best))
+        elif best is not None and ((large and iteration % 2 == 0)
                                  or (not large and kicks and iteration % params.kick_every == 0)):
             # large fields every other step, smaller ones every kick_every-th (once kicks
             # are due): ruin-and-recreate steps on the best, which keep what improves it
