@@ -229,8 +229,8 @@ def _improve(d, neigh, tour, pos, queue, inq, state, eps) -> float:
         gain = _try_oropt(d, neigh, tour, pos, a, eps, ends)
         if gain > 0.0:
             _push(queue, inq, state, a)
-            for x in ends:
-                _push(queue, inq, state, x)
+            for t in range(6):
+                _push(queue, inq, state, ends[t])
             total += gain
     return total
 

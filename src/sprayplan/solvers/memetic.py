@@ -537,8 +537,10 @@ class _Search:
             if not self._tsp_routes(arr) or self.halt():
                 break
             order = self.rng.permutation(self.targets)
-            local_search_active(self.cost, self.neigh, *arr, order, self.limit,
-                                self.params.max_moves, self._changed_links(before, arr))
+            routes, lens, pre, rcost, route_of, pos = arr
+            local_search_active(self.cost, self.neigh, routes, lens, pre, rcost, route_of, pos,
+                                order, self.limit, self.params.max_moves,
+                                self._changed_links(before, arr))
             if self.params.or_opt:
                 self._alternate(arr, order, self._changed_links(before, arr))
             now = float(arr[3].max())
