@@ -1,15 +1,26 @@
-"""Memetic's TSP phase on long routes: repeatable, valid, within endurance, never worse."""
+"""Memetic's TSP phase on long routes (repeatable, valid, within endurance, never worse) and
+the local search that stays near a change (against its twin)."""
 
 from __future__ import annotations
 
 import numpy as np
+from hypothesis import given, settings
+from hypothesis import strategies as st
 
 from sprayplan import MaxIterations, demo_mission, solve, validate
+from sprayplan._kernels import reference_memetic as ref
+from sprayplan._kernels.local_search import local_search_near
+from sprayplan._kernels.routes import load_routes
+from sprayplan._kernels.split_fast import split_auto
+from sprayplan.routing import neighbour_lists
 from sprayplan.solvers.memetic import Params, _Search
+
+from .conftest import random_mission
+from .test_kernels_memetic import _feasible_limit, _routes_of, _sound_routes
 
 # the phase normally runs on fields of 400 targets or more; these knobs turn it on here
 PARAMS = Params(ils_from=1, ils_steps=4, ils_ruin=(3, 10), route_tsp_from=10,
-                route_tsp_every=1, route_tsp_kicks=5)
+                route_tsp_every=1, route_tsp_kicks=5, near_from=1)
 
 
 def test_tsp_phase_is_repeatable_valid_and_within_endurance():
@@ -37,3 +48,26 @@ def test_tsp_phase_only_returns_better_solutions_of_the_same_targets():
         assert cost[nodes[:-1], nodes[1:]].sum() <= found.makespan * (1 + 1e-12)
     again = search.tsp_phase(found)
     assert again is None or again.key < found.key
+
+
+@settings(max_examples=60, deadline=None)
+@given(st.integers(2, 30), st.integers(1, 4), st.integers(0, 2**31 - 1), st.booleans())
+def test_local_search_near_the_change_matches_its_twin(n, m, seed, limited):
+    rng = np.random.default_rng(seed)
+    cost = np.array(random_mission(rng, n, m).cost_matrix())
+    giant = rng.permutation(n).astype(np.int64) + 1
+    limit = _feasible_limit(cost, giant, m, rng) if limited else np.inf
+    _value, bounds = split_auto(cost, giant, m, limit)
+    neigh = neighbour_lists(cost, 5)
+    order = rng.permutation(n).astype(np.int64) + 1
+    arrays = load_routes(cost, giant, bounds, m)
+    before = arrays[3].copy()
+    active = rng.random(n + 1) < 0.3
+    active[0] = False
+    start = _routes_of(cost, giant, bounds, m)
+    want = ref.local_search(cost, neigh, start, list(order), limit,
+                            active=np.flatnonzero(active).tolist(), longest=False)
+    local_search_near(cost, neigh, *arrays, order, limit, 10**6, active)
+    assert _sound_routes(cost, arrays, m, n, limit) == want
+    rcost = arrays[3]
+    assert (rcost.max(), rcost.sum()) <= (before.max() + 1e-9, before.sum() + 1e-9)

@@ -336,8 +336,20 @@ def local_search_active(cost: np.ndarray, neigh: np.ndarray, routes: np.ndarray,
 
 
 @njit(cache=True)
+def local_search_near(cost: np.ndarray, neigh: np.ndarray, routes: np.ndarray,
+                      lens: np.ndarray, pre: np.ndarray, rcost: np.ndarray,
+                      route_of: np.ndarray, pos: np.ndarray, order: np.ndarray, limit: float,
+                      max_moves: int, active: np.ndarray) -> int:
+    """Like ``local_search_active``, but a drop of the makespan does not activate the
+    whole longest route: the scan stays near the change (on long routes, re-scanning the
+    longest route after every drop costs far more than the moves it finds)."""
+    return _search(cost, neigh, routes, lens, pre, rcost, route_of, pos, order, limit,
+                   max_moves, active, False, False)
+
+
+@njit(cache=True)
 def _search(cost, neigh, routes, lens, pre, rcost, route_of, pos, order, limit, max_moves,
-            active, full) -> int:
+            active, full, longest=True) -> int:
     m = routes.shape[0]
     size = cost.shape[0]
     pc = np.zeros((2, 4, 4), dtype=np.int64)
@@ -379,7 +391,7 @@ def _search(cost, neigh, routes, lens, pre, rcost, route_of, pos, order, limit, 
                     _mark_changed(routes, lens, ru, succ, pred, active)
                     if rv != ru:
                         _mark_changed(routes, lens, rv, succ, pred, active)
-                    if closing or cur < before:
+                    if closing or (longest and cur < before):
                         _mark_longest(routes, lens, rcost, active)
             for e in range(m):
                 if lens[e] == 0:
@@ -392,7 +404,7 @@ def _search(cost, neigh, routes, lens, pre, rcost, route_of, pos, order, limit, 
                         cur = rcost.max()
                         _mark_changed(routes, lens, ru, succ, pred, active)
                         _mark_changed(routes, lens, e, succ, pred, active)
-                        if closing or cur < before:
+                        if closing or (longest and cur < before):
                             _mark_longest(routes, lens, rcost, active)
                     break
             if moves >= max_moves:

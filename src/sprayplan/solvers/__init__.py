@@ -129,6 +129,8 @@ def warm_up(method: str) -> None:
     names = {f.name for f in dataclasses.fields(params)}
     if "ils_from" in names:  # the large-field phase, on a tiny field
         params = dataclasses.replace(params, ils_from=1)
+    if "route_tsp_from" in names:  # the TSP phase of long routes, on a tiny field's short ones
+        params = dataclasses.replace(params, route_tsp_from=1, near_from=1)
     for tiny in _warm_missions():
         try:
             for p in {params, mod.Params()}:

@@ -36,7 +36,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .._kernels.local_search import local_search, local_search_active
+from .._kernels.local_search import local_search, local_search_active, local_search_near
 from .._kernels.oropt import or_opt_route
 from .._kernels.route_tsp import near_lists, sub_matrix, tsp_ils
 from .._kernels.routes import load_routes, refresh_route
@@ -91,6 +91,9 @@ class Params(FromFile):
     kick_every: then one iteration in this many is a batch of kicks (``kick_steps``
         ruin-and-recreate steps on the best, as the large fields' ILS), the others children.
     kick_steps: steps per batch of kicks.
+    near_from: on fields of at least this many targets, the local searches from changed
+        targets (after a kick, an or-3opt pass or the TSP phase) stay near the change: a
+        drop of the makespan does not re-scan the whole longest route (None: it always does).
     route_tsp: on fields of at least ``ils_from`` targets, one batch in ``route_tsp_every``
         of the ILS is instead an iterated TSP search (``_kernels/route_tsp.py``) on every
         route of at least ``route_tsp_from`` targets of the best solution, the local search
@@ -121,6 +124,7 @@ class Params(FromFile):
     kick_after: int | None = 0
     kick_every: int = 4
     kick_steps: int = 20
+    near_from: int | None = 400
     route_tsp: bool = True
     route_tsp_from: int = 100
     route_tsp_every: int = 3
@@ -131,6 +135,8 @@ class Params(FromFile):
     def __post_init__(self) -> None:
         if self.default_patience is not None and self.default_patience < 1:
             raise ValueError("memetic: default_patience must be >= 1")
+        if self.near_from is not None and self.near_from < 1:
+            raise ValueError("memetic: near_from must be >= 1 or None")
         if self.kick_after is not None and self.kick_after < 0:
             raise ValueError("memetic: kick_after must be >= 0 or None")
         for name in ("population", "generation", "neighbours", "restart_after", "max_moves",
@@ -232,6 +238,8 @@ class _Search:
         self.angle = np.concatenate([[0.0], bearings(mission)])
         self.targets = np.arange(1, self.n + 1, dtype=np.int64)
         self.walk: tuple[np.ndarray, ...] | None = None  # where the ILS walk stands
+        near = params.near_from is not None and self.n >= params.near_from
+        self._ls_from = local_search_near if near else local_search_active
 
     def halt(self) -> bool:
         """True once the budget is spent (asked inside long local searches)."""
@@ -293,7 +301,7 @@ class _Search:
             if made == 0 or self.halt():
                 return
             snap = (routes.copy(), lens.copy())
-            if local_search_active(self.cost, self.neigh, routes, lens, pre, rcost, route_of,
+            if self._ls_from(self.cost, self.neigh, routes, lens, pre, rcost, route_of,
                                    pos, order, self.limit, self.params.max_moves, active) == 0:
                 return
             active = self._changed_links(snap, arr)
@@ -451,8 +459,8 @@ class _Search:
             active[routes[r, p - 1]] = active[routes[r, p + 1]] = active[x] = True
         active[0] = False
         order = self.rng.permutation(self.targets)
-        local_search_active(self.cost, self.neigh, routes, lens, pre, rcost, route_of, pos,
-                            order, self.limit, self.params.max_moves, active)
+        self._ls_from(self.cost, self.neigh, routes, lens, pre, rcost, route_of, pos,
+                      order, self.limit, self.params.max_moves, active)
         if self.params.or_opt:  # or-3opt from the targets whose links the step changed
             self._alternate(arr, order, self._changed_links(cur, arr))
         return arr
@@ -538,9 +546,9 @@ class _Search:
                 break
             order = self.rng.permutation(self.targets)
             routes, lens, pre, rcost, route_of, pos = arr
-            local_search_active(self.cost, self.neigh, routes, lens, pre, rcost, route_of, pos,
-                                order, self.limit, self.params.max_moves,
-                                self._changed_links(before, arr))
+            self._ls_from(self.cost, self.neigh, routes, lens, pre, rcost, route_of, pos,
+                          order, self.limit, self.params.max_moves,
+                          self._changed_links(before, arr))
             if self.params.or_opt:
                 self._alternate(arr, order, self._changed_links(before, arr))
             now = float(arr[3].max())
