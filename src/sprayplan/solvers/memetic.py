@@ -91,6 +91,8 @@ class Params(FromFile):
     kick_every: then one iteration in this many is a batch of kicks (``kick_steps``
         ruin-and-recreate steps on the best, as the large fields' ILS), the others children.
     kick_steps: steps per batch of kicks.
+    child_every: on fields of at least ``ils_from`` targets, one iteration in this many
+        makes a child; the others are ILS batches (or the TSP phase).
     near_from: on fields of at least this many targets, the local searches from changed
         targets (after a kick, an or-3opt pass or the TSP phase) stay near the change: a
         drop of the makespan does not re-scan the whole longest route (None: it always does).
@@ -124,11 +126,12 @@ class Params(FromFile):
     kick_after: int | None = 0
     kick_every: int = 4
     kick_steps: int = 20
+    child_every: int = 4
     near_from: int | None = 400
     route_tsp: bool = True
     route_tsp_from: int = 100
     route_tsp_every: int = 3
-    route_tsp_kicks: int = 30
+    route_tsp_kicks: int = 10
     route_tsp_window: int = 30
     route_tsp_near: int = 10
 
@@ -141,7 +144,7 @@ class Params(FromFile):
             raise ValueError("memetic: kick_after must be >= 0 or None")
         for name in ("population", "generation", "neighbours", "restart_after", "max_moves",
                      "or_opt_len", "kick_every", "kick_steps", "route_tsp_from", "route_tsp_every",
-                     "route_tsp_kicks", "route_tsp_window", "route_tsp_near"):
+                     "route_tsp_kicks", "route_tsp_window", "route_tsp_near", "child_every"):
             if int(getattr(self, name)) < 1:
                 raise ValueError(f"memetic: {name} must be >= 1")
         if not 0 <= self.elite <= self.population:
@@ -618,7 +621,7 @@ def run(mission: Mission, *, params: Params, stop: Stop | None, seed: int,
         tsp_due = large and params.route_tsp and iteration % (2 * params.route_tsp_every) == 2
         if best is not None and tsp_due:
             offer(search.tsp_phase(best))
-        elif best is not None and ((large and iteration % 2 == 0)
+        elif best is not None and ((large and iteration % params.child_every != 1)
                                  or (not large and kicks and iteration % params.kick_every == 0)):
             # large fields every other step, smaller ones every kick_every-th (once kicks
             # are due): ruin-and-recreate steps on the best, which keep what improves it
