@@ -9,7 +9,8 @@ file (DIR/bks.csv) whose instance file is in DIR: instances of at most ``--small
 targets at each of ``--small-budgets`` seconds, larger ones at ``--large-budget``
 seconds; seeds 0..K-1 (0..K2-1 for the larger ones). Each run is one process on one core (``--jobs`` runs that many
 at once). With ``--baseline`` each cell is also run with the search's newer phases
-switched off (``Params`` with ``or_opt=False, kick_after=None, walk=False``: the solver as it was
+switched off (``Params`` with ``or_opt=False, kick_after=None, walk=False``, and for the
+large fields ``route_tsp=False, near_from=None, child_every=2``: the solver as it was
 before them), side by side in the same run. Prints one row per cell (mean and worst gap
 to the BKS over the seeds, per variant) and a summary per size class and budget against
 the targets: mean <= 0.3 % and worst <= 0.8 % at 30 s for n <= 300, mean <= 2 % at 60 s
@@ -42,7 +43,8 @@ TARGETS = {("n<=300", 30.0): (0.3, 0.8, "mean <= 0.3 %, no cell above 0.8 %"),
            ("n>300", 60.0): (2.0, 2.0, "every cell <= 2 %"),
            ("n<=200", 1.0): (1.0, 1.0, "every cell within 1 %")}
 VARIANTS = {"new": memetic.Params(),
-            "baseline": memetic.Params(or_opt=False, kick_after=None, walk=False)}
+            "baseline": memetic.Params(or_opt=False, kick_after=None, walk=False, route_tsp=False,
+                                       near_from=None, child_every=2)}
 
 
 def _run(task: tuple[str, str, int, float, int, str]) -> tuple[float, float]:

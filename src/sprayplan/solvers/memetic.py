@@ -130,7 +130,7 @@ class Params(FromFile):
     near_from: int | None = 400
     route_tsp: bool = True
     route_tsp_from: int = 100
-    route_tsp_every: int = 3
+    route_tsp_every: int = 2
     route_tsp_kicks: int = 10
     route_tsp_window: int = 30
     route_tsp_near: int = 10
