@@ -14,11 +14,18 @@ children without a new best.
 After each local search, or-3opt (``_kernels/oropt.py``: a segment of any length moved
 within its route, either way round) and the local search take turns from the targets the
 other moved. Between the children, batches of ruin-and-recreate kicks improve the best
-solution directly (every other iteration on large fields, one in ``kick_every`` on the
-others): a cluster of targets is removed and reinserted cheapest first, then searched
+solution directly (on large fields most iterations, see below; one in ``kick_every`` on
+the others): a cluster of targets is removed and reinserted cheapest first, then searched
 from the changed links; a step that keeps the makespan is kept even with a longer total
 (a walk along the plateau of equal makespans, which min-max objectives have), and
 whatever beats the best joins the population.
+
+On large fields (``ils_from`` targets or more) three in four iterations are such batches
+(``child_every``), their local searches stay near the change (``near_from``:
+``local_search_near``), and every other batch is a TSP phase instead: each route of at
+least ``route_tsp_from`` targets is improved as a TSP of its own (``_kernels/route_tsp.py``:
+2-opt and or-opt on its k nearest neighbours, with segment-exchange kicks), then the local
+search from the changed links moves targets between the routes, while the makespan drops.
 
 Spray time is folded into the arc costs (``mission.cost_matrix``), so route costs are
 working times exactly; the endurance is a hard limit on every route in the split and in
@@ -305,7 +312,7 @@ class _Search:
                 return
             snap = (routes.copy(), lens.copy())
             if self._ls_from(self.cost, self.neigh, routes, lens, pre, rcost, route_of,
-                                   pos, order, self.limit, self.params.max_moves, active) == 0:
+                             pos, order, self.limit, self.params.max_moves, active) == 0:
                 return
             active = self._changed_links(snap, arr)
 
