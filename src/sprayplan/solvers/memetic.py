@@ -14,11 +14,18 @@ children without a new best.
 After each local search, or-3opt (``_kernels/oropt.py``: a segment of any length moved
 within its route, either way round) and the local search take turns from the targets the
 other moved. Between the children, batches of ruin-and-recreate kicks improve the best
-solution directly (every other iteration on large fields, one in ``kick_every`` on the
-others): a cluster of targets is removed and reinserted cheapest first, then searched
+solution directly (on large fields most iterations, see below; one in ``kick_every`` on
+the others): a cluster of targets is removed and reinserted cheapest first, then searched
 from the changed links; a step that keeps the makespan is kept even with a longer total
 (a walk along the plateau of equal makespans, which min-max objectives have), and
 whatever beats the best joins the population.
+
+On large fields (``ils_from`` targets or more) three in four iterations are such batches
+(``child_every``), their local searches stay near the change (``near_from``:
+``local_search_near``), and every other batch is a TSP phase instead: each route of at
+least ``route_tsp_from`` targets is improved as a TSP of its own (``_kernels/route_tsp.py``:
+2-opt and or-opt on its k nearest neighbours, with segment-exchange kicks), then the local
+search from the changed links moves targets between the routes, while the makespan drops.
 
 Spray time is folded into the arc costs (``mission.cost_matrix``), so route costs are
 working times exactly; the endurance is a hard limit on every route in the split and in
@@ -36,8 +43,9 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .._kernels.local_search import local_search, local_search_active
+from .._kernels.local_search import local_search, local_search_active, local_search_near
 from .._kernels.oropt import or_opt_route
+from .._kernels.route_tsp import near_lists, sub_matrix, tsp_ils
 from .._kernels.routes import load_routes, refresh_route
 from .._kernels.split_fast import split_auto
 from .._kernels.tours import broken_pairs, nearest_neighbour, order_crossover, route_links
@@ -90,6 +98,21 @@ class Params(FromFile):
     kick_every: then one iteration in this many is a batch of kicks (``kick_steps``
         ruin-and-recreate steps on the best, as the large fields' ILS), the others children.
     kick_steps: steps per batch of kicks.
+    child_every: on fields of at least ``ils_from`` targets, one iteration in this many
+        makes a child; the others are ILS batches (or the TSP phase).
+    near_from: on fields of at least this many targets, the local searches from changed
+        targets (after a kick, an or-3opt pass or the TSP phase) stay near the change: a
+        drop of the makespan does not re-scan the whole longest route (None: it always does).
+    route_tsp: on fields of at least ``ils_from`` targets, one batch in ``route_tsp_every``
+        of the ILS is instead an iterated TSP search (``_kernels/route_tsp.py``) on every
+        route of at least ``route_tsp_from`` targets of the best solution, the local search
+        from the changed links (which moves targets off the longest route), and again while
+        the makespan drops (else the search is as without it).
+    route_tsp_from: shortest route given the TSP search.
+    route_tsp_every: one ILS batch in this many is the TSP phase.
+    route_tsp_kicks: kicks per node of a route per TSP search.
+    route_tsp_window: longest segment a kick moves.
+    route_tsp_near: candidate-list length of the TSP search.
     """
 
     population: int = 25
@@ -110,14 +133,25 @@ class Params(FromFile):
     kick_after: int | None = 0
     kick_every: int = 4
     kick_steps: int = 20
+    child_every: int = 4
+    near_from: int | None = 400
+    route_tsp: bool = True
+    route_tsp_from: int = 100
+    route_tsp_every: int = 2
+    route_tsp_kicks: int = 10
+    route_tsp_window: int = 30
+    route_tsp_near: int = 10
 
     def __post_init__(self) -> None:
         if self.default_patience is not None and self.default_patience < 1:
             raise ValueError("memetic: default_patience must be >= 1")
+        if self.near_from is not None and self.near_from < 1:
+            raise ValueError("memetic: near_from must be >= 1 or None")
         if self.kick_after is not None and self.kick_after < 0:
             raise ValueError("memetic: kick_after must be >= 0 or None")
         for name in ("population", "generation", "neighbours", "restart_after", "max_moves",
-                     "or_opt_len", "kick_every", "kick_steps"):
+                     "or_opt_len", "kick_every", "kick_steps", "route_tsp_from", "route_tsp_every",
+                     "route_tsp_kicks", "route_tsp_window", "route_tsp_near", "child_every"):
             if int(getattr(self, name)) < 1:
                 raise ValueError(f"memetic: {name} must be >= 1")
         if not 0 <= self.elite <= self.population:
@@ -214,6 +248,8 @@ class _Search:
         self.angle = np.concatenate([[0.0], bearings(mission)])
         self.targets = np.arange(1, self.n + 1, dtype=np.int64)
         self.walk: tuple[np.ndarray, ...] | None = None  # where the ILS walk stands
+        near = params.near_from is not None and self.n >= params.near_from
+        self._ls_from = local_search_near if near else local_search_active
 
     def halt(self) -> bool:
         """True once the budget is spent (asked inside long local searches)."""
@@ -275,8 +311,8 @@ class _Search:
             if made == 0 or self.halt():
                 return
             snap = (routes.copy(), lens.copy())
-            if local_search_active(self.cost, self.neigh, routes, lens, pre, rcost, route_of,
-                                   pos, order, self.limit, self.params.max_moves, active) == 0:
+            if self._ls_from(self.cost, self.neigh, routes, lens, pre, rcost, route_of,
+                             pos, order, self.limit, self.params.max_moves, active) == 0:
                 return
             active = self._changed_links(snap, arr)
 
@@ -433,8 +469,8 @@ class _Search:
             active[routes[r, p - 1]] = active[routes[r, p + 1]] = active[x] = True
         active[0] = False
         order = self.rng.permutation(self.targets)
-        local_search_active(self.cost, self.neigh, routes, lens, pre, rcost, route_of, pos,
-                            order, self.limit, self.params.max_moves, active)
+        self._ls_from(self.cost, self.neigh, routes, lens, pre, rcost, route_of, pos,
+                      order, self.limit, self.params.max_moves, active)
         if self.params.or_opt:  # or-3opt from the targets whose links the step changed
             self._alternate(arr, order, self._changed_links(cur, arr))
         return arr
@@ -485,6 +521,53 @@ class _Search:
         if found is None:
             return None
         return self._from_arrays(found[0], found[1], found[3])
+
+    # iterated TSP search on the long routes of the best solution --------------------
+    def _tsp_routes(self, arr: tuple[np.ndarray, ...]) -> bool:
+        """The TSP search on every long route (longest first); True if one got shorter."""
+        routes, lens, pre, rcost, route_of, pos = arr
+        p = self.params
+        better = False
+        for r in np.argsort(-rcost, kind="stable"):
+            ln = int(lens[r])
+            if ln < p.route_tsp_from or routes[r, 0] != 0 or self.halt():
+                continue
+            nodes = routes[r, : ln + 1].copy()
+            d = sub_matrix(self.cost, nodes)
+            tour = np.arange(ln + 1, dtype=np.int64)
+            kicks = self.rng.integers(0, 2**31, size=(p.route_tsp_kicks * (ln + 1), 3))
+            value = tsp_ils(d, near_lists(d, p.route_tsp_near), tour, kicks, p.route_tsp_window)
+            if value < rcost[r] * (1 - 1e-12):
+                tour = np.roll(tour, -int(np.flatnonzero(tour == 0)[0]))
+                routes[r, 1 : ln + 1] = nodes[tour[1:]]
+                refresh_route(self.cost, routes, lens, pre, rcost, route_of, pos, int(r))
+                better = True
+        return better
+
+    def tsp_phase(self, best: Individual) -> Individual | None:
+        """The TSP search on the long routes of ``best``, then the local search from the
+        changed links, while the makespan drops; the better solution if one was found."""
+        start = self._arrays_of(best)
+        arr = tuple(a.copy() for a in start)
+        at = float(arr[3].max())
+        for _ in range(4):
+            before = tuple(a.copy() for a in arr)
+            if not self._tsp_routes(arr) or self.halt():
+                break
+            order = self.rng.permutation(self.targets)
+            routes, lens, pre, rcost, route_of, pos = arr
+            self._ls_from(self.cost, self.neigh, routes, lens, pre, rcost, route_of, pos,
+                          order, self.limit, self.params.max_moves,
+                          self._changed_links(before, arr))
+            if self.params.or_opt:
+                self._alternate(arr, order, self._changed_links(before, arr))
+            now = float(arr[3].max())
+            if not now < at * (1 - 1e-9):
+                break
+            at = now
+        if (float(arr[3].max()), float(arr[3].sum())) < best.key:
+            return self._from_arrays(arr[0], arr[1], arr[3])
+        return None
 
     def plan(self, ind: Individual) -> Plan:
         return Plan.from_tours(self.mission, [[int(t) - 1 for t in r] for r in ind.routes])
@@ -542,7 +625,10 @@ def run(mission: Mission, *, params: Params, stop: Stop | None, seed: int,
         since_best += 1
         large = mission.n >= params.ils_from
         kicks = params.kick_after is not None and since_best >= params.kick_after
-        if best is not None and ((large and iteration % 2 == 0)
+        tsp_due = large and params.route_tsp and iteration % (2 * params.route_tsp_every) == 2
+        if best is not None and tsp_due:
+            offer(search.tsp_phase(best))
+        elif best is not None and ((large and iteration % params.child_every != 1)
                                  or (not large and kicks and iteration % params.kick_every == 0)):
             # large fields every other step, smaller ones every kick_every-th (once kicks
             # are due): ruin-and-recreate steps on the best, which keep what improves it
