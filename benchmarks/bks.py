@@ -2,7 +2,7 @@
 
     python benchmarks/bks.py [--instances DIR] [--only a280,mtsp150] [--max-n N]
         [--small-budgets 1,30] [--large-budget 60] [--small-n 300] [--seeds K]
-        [--large-seeds K2] [--baseline] [--jobs J]
+        [--large-seeds K2] [--baseline] [--variants a,b] [--cpu-time] [--jobs J]
 
 Runs the memetic solver on every ``distance=real``, ``objective=minmax`` row of the BKS
 file (DIR/bks.csv) whose instance file is in DIR: instances of at most ``--small-n``
@@ -10,7 +10,10 @@ targets at each of ``--small-budgets`` seconds, larger ones at ``--large-budget`
 seconds; seeds 0..K-1 (0..K2-1 for the larger ones). Each run is one process on one core (``--jobs`` runs that many
 at once). With ``--baseline`` each cell is also run with the search's newer phases
 switched off (``Params`` with ``or_opt=False, kick_after=None, walk=False``: the solver as it was
-before them), side by side in the same run. Prints one row per cell (mean and worst gap
+before them), side by side in the same run; ``--variants`` names the variants to run
+instead (keys of ``VARIANTS``). With ``--cpu-time`` every clock the solve reads is the
+process's CPU time, so a budget is CPU seconds: what a run on a core of its own would get,
+on a shared machine where wall-clock budgets give each run only part of a core. Prints one row per cell (mean and worst gap
 to the BKS over the seeds, per variant) and a summary per size class and budget against
 the targets: mean <= 0.3 % and worst <= 0.8 % at 30 s for n <= 300, mean <= 2 % at 60 s
 for every n, within 1 % at 1 s for n <= 200. Without the instance folder it prints a
@@ -22,6 +25,7 @@ from __future__ import annotations
 import argparse
 import os
 import sys
+import time
 from concurrent.futures import ProcessPoolExecutor
 from pathlib import Path
 
@@ -31,6 +35,7 @@ import numpy as np
 
 import sprayplan as sp
 from sprayplan.io import read_mission
+from sprayplan.options import MissionOptions
 from sprayplan.solvers import memetic
 
 sys.path.insert(0, os.path.dirname(__file__))
@@ -44,10 +49,12 @@ VARIANTS = {"new": memetic.Params(),
             "baseline": memetic.Params(or_opt=False, kick_after=None, walk=False)}
 
 
-def _run(task: tuple[str, str, int, float, int, str]) -> tuple[float, float]:
+def _run(task: tuple[str, str, int, float, int, str, bool]) -> tuple[float, float]:
     """One solve: (makespan, time of the last improvement)."""
-    folder, name, m, budget, seed, variant = task
-    mission = read_mission(Path(folder) / f"{name}.tsp", drones=m)
+    folder, name, m, budget, seed, variant, cpu = task
+    if cpu:  # the solver's clock (time.perf_counter) becomes this process's CPU time
+        time.perf_counter = time.process_time
+    mission = read_mission(Path(folder) / f"{name}.tsp", MissionOptions(drones=m))
     sp.solvers.warm_up("memetic")
     res = sp.solve(mission, "memetic", time_limit=budget, seed=seed, params=VARIANTS[variant])
     sp.validate(res.plan)
@@ -75,6 +82,9 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--large-seeds", type=int, default=None, help="seeds for the larger n "
                     "(default: --seeds)")
     ap.add_argument("--baseline", action="store_true", help="also run without the new phases")
+    ap.add_argument("--variants", default="", help="comma-separated variants to run "
+                    f"(of {', '.join(VARIANTS)})")
+    ap.add_argument("--cpu-time", action="store_true", help="budgets in CPU seconds per run")
     ap.add_argument("--jobs", type=int, default=1, help="runs at once, one core each")
     args = ap.parse_args(argv)
     bks_path = args.instances / "bks.csv"
@@ -101,11 +111,18 @@ def main(argv: list[str] | None = None) -> int:
         return 0
     cells.sort(key=lambda c: (c[3], c[0], c[1], c[2]))
     variants = ["baseline", "new"] if args.baseline else ["new"]
-    tasks = [(str(args.instances), name, m, budget, seed, v)
+    if args.variants:
+        variants = [v for v in args.variants.split(",") if v]
+        unknown = [v for v in variants if v not in VARIANTS]
+        if unknown:
+            ap.error(f"unknown variant(s) {', '.join(unknown)}; known: {', '.join(VARIANTS)}")
+    tasks = [(str(args.instances), name, m, budget, seed, v, args.cpu_time)
              for _n, name, m, budget, _b, seeds in cells for v in variants for seed in range(seeds)]
     sp.solvers.warm_up("memetic")  # compile once here; workers load the cache
     large = "" if args.large_seeds is None else f" ({args.large_seeds} for n > {args.small_n})"
-    print(f"memetic, one core per run, {args.seeds} seed(s){large}, {args.jobs} run(s) at once; "
+    clock = "CPU seconds" if args.cpu_time else "wall-clock seconds"
+    print(f"memetic, one core per run, budgets in {clock}, {args.seeds} seed(s){large}, "
+          f"{args.jobs} run(s) at once; "
           f"gaps in % to the BKS (mean over seeds / worst seed)")
     if args.jobs > 1:
         with ProcessPoolExecutor(args.jobs) as pool:
@@ -121,7 +138,8 @@ def main(argv: list[str] | None = None) -> int:
     for n, name, m, budget, value, seeds in cells:
         line = f"{name:<9} {n:>5} {m:>3} {budget:>8g} {value:>10.2f}"
         for v in variants:
-            runs = [got[(str(args.instances), name, m, budget, s, v)] for s in range(seeds)]
+            runs = [got[(str(args.instances), name, m, budget, s, v, args.cpu_time)]
+                    for s in range(seeds)]
             gaps = [100 * (ms_ / value - 1) for ms_, _t in runs]
             t_best = float(np.mean([t for _m, t in runs]))
             line += f" {np.mean(gaps):>13.3f} {max(gaps):>14.3f} {t_best:>7.1f}"
