@@ -8,7 +8,7 @@ from hypothesis import example, given, settings
 from hypothesis import strategies as st
 
 from sprayplan._kernels import reference_memetic as ref
-from sprayplan._kernels.local_search import local_search, local_search_active, local_search_near
+from sprayplan._kernels.local_search import local_search, local_search_active
 from sprayplan._kernels.mtree import mtree_value
 from sprayplan._kernels.routes import load_routes
 from sprayplan._kernels.split import split_minmax
@@ -108,9 +108,8 @@ def _sound_routes(cost, arrays, m, n, limit):  # type: ignore[no-untyped-def]
 
 
 @settings(max_examples=60, deadline=None)
-@given(st.integers(2, 30), st.integers(1, 4), seeds, st.booleans(), st.booleans())
-def test_local_search_from_active_targets_matches_its_twin(n, m, seed, limited, longest):
-    kernel = local_search_active if longest else local_search_near
+@given(st.integers(2, 30), st.integers(1, 4), seeds, st.booleans())
+def test_local_search_from_active_targets_matches_its_twin(n, m, seed, limited):
     rng = np.random.default_rng(seed)
     cost = np.array(random_mission(rng, n, m).cost_matrix())
     giant = rng.permutation(n).astype(np.int64) + 1
@@ -122,15 +121,16 @@ def test_local_search_from_active_targets_matches_its_twin(n, m, seed, limited, 
     # nothing active: nothing moves
     arrays = load_routes(cost, giant, bounds, m)
     copy = [a.copy() for a in arrays]
-    assert kernel(cost, neigh, *arrays, order, limit, 10**6, np.zeros(n + 1, dtype=np.bool_)) == 0
+    assert local_search_active(cost, neigh, *arrays, order, limit, 10**6,
+                               np.zeros(n + 1, dtype=np.bool_)) == 0
     assert all(np.array_equal(a, b) for a, b in zip(arrays, copy, strict=True))
     # some targets active: a sound solution, never worse, every route within the limit
     active = rng.random(n + 1) < 0.3
     active[0] = False
     start = _routes_of(cost, giant, bounds, m)
     want = ref.local_search(cost, neigh, start, list(order), limit,
-                            active=np.flatnonzero(active).tolist(), longest=longest)
-    kernel(cost, neigh, *arrays, order, limit, 10**6, active)
+                            active=np.flatnonzero(active).tolist())
+    local_search_active(cost, neigh, *arrays, order, limit, 10**6, active)
     assert _sound_routes(cost, arrays, m, n, limit) == want
     rcost = arrays[3]
     before = copy[3]

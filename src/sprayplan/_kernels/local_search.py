@@ -320,7 +320,7 @@ def local_search(cost: np.ndarray, neigh: np.ndarray, routes: np.ndarray, lens: 
     """
     active = np.zeros(cost.shape[0], dtype=np.bool_)
     return _search(cost, neigh, routes, lens, pre, rcost, route_of, pos, order, limit,
-                   max_moves, active, True, True)
+                   max_moves, active, True)
 
 
 @njit(cache=True)
@@ -332,25 +332,12 @@ def local_search_active(cost: np.ndarray, neigh: np.ndarray, routes: np.ndarray,
     are made, those they activate) and stops when none is left: no closing full pass, so
     the cost follows the size of the change, not of the field. ``active`` is consumed."""
     return _search(cost, neigh, routes, lens, pre, rcost, route_of, pos, order, limit,
-                   max_moves, active, False, True)
-
-
-@njit(cache=True)
-def local_search_near(cost: np.ndarray, neigh: np.ndarray, routes: np.ndarray,
-                      lens: np.ndarray, pre: np.ndarray, rcost: np.ndarray,
-                      route_of: np.ndarray, pos: np.ndarray, order: np.ndarray, limit: float,
-                      max_moves: int, active: np.ndarray) -> int:
-    """Like ``local_search_active``, but a drop of the makespan does not put the whole new
-    longest route back on the scan list: only the targets whose links moves changed are
-    scanned. Several times quicker after a small change, at the price of missing the moves
-    that only the new makespan allows (a later full search finds them)."""
-    return _search(cost, neigh, routes, lens, pre, rcost, route_of, pos, order, limit,
-                   max_moves, active, False, False)
+                   max_moves, active, False)
 
 
 @njit(cache=True)
 def _search(cost, neigh, routes, lens, pre, rcost, route_of, pos, order, limit, max_moves,
-            active, full, longest) -> int:
+            active, full) -> int:
     m = routes.shape[0]
     size = cost.shape[0]
     pc = np.zeros((2, 4, 4), dtype=np.int64)
@@ -392,7 +379,7 @@ def _search(cost, neigh, routes, lens, pre, rcost, route_of, pos, order, limit, 
                     _mark_changed(routes, lens, ru, succ, pred, active)
                     if rv != ru:
                         _mark_changed(routes, lens, rv, succ, pred, active)
-                    if closing or (longest and cur < before):
+                    if closing or cur < before:
                         _mark_longest(routes, lens, rcost, active)
             for e in range(m):
                 if lens[e] == 0:
@@ -405,7 +392,7 @@ def _search(cost, neigh, routes, lens, pre, rcost, route_of, pos, order, limit, 
                         cur = rcost.max()
                         _mark_changed(routes, lens, ru, succ, pred, active)
                         _mark_changed(routes, lens, e, succ, pred, active)
-                        if closing or (longest and cur < before):
+                        if closing or cur < before:
                             _mark_longest(routes, lens, rcost, active)
                     break
             if moves >= max_moves:

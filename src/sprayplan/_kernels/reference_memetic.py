@@ -269,12 +269,11 @@ class _State:
 
 def local_search(cost: np.ndarray, neigh: np.ndarray, routes: list[list[int]], order: Sequence[int],
                  limit: float, starts: Sequence[int] | None = None,
-                 active: Iterable[int] | None = None, longest: bool = True) -> list[list[int]]:
+                 active: Iterable[int] | None = None) -> list[list[int]]:
     """Twin of ``local_search.local_search``: returns the improved routes (node lists);
     ``starts`` gives each route's first node (default: the base). With ``active`` (target
     ids), the twin of ``local_search.local_search_active``: only those targets and the ones
-    that moves activate are scanned, and there is no closing full pass; with also
-    ``longest=False``, of ``local_search_near`` (a makespan drop activates no more)."""
+    that moves activate are scanned, and there is no closing full pass."""
     st = _State(cost, routes, limit, starts)
     m = len(routes)
     links: dict[int, tuple[int, int]] = {}
@@ -289,7 +288,7 @@ def local_search(cost: np.ndarray, neigh: np.ndarray, routes: list[list[int]], o
                 todo.add(t[i])
 
     def mark_longest(before: float) -> None:
-        if closing or (longest and max(st.c) < before):
+        if closing or max(st.c) < before:
             todo.update(st.r[st.c.index(max(st.c))][1:-1])
 
     for k in range(m):

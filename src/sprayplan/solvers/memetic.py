@@ -36,7 +36,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .._kernels.local_search import local_search, local_search_active, local_search_near
+from .._kernels.local_search import local_search, local_search_active
 from .._kernels.oropt import or_opt_route
 from .._kernels.routes import load_routes, refresh_route
 from .._kernels.split_fast import split_auto
@@ -90,12 +90,6 @@ class Params(FromFile):
     kick_every: then one iteration in this many is a batch of kicks (``kick_steps``
         ruin-and-recreate steps on the best, as the large fields' ILS), the others children.
     kick_steps: steps per batch of kicks.
-    walk_slack: the walk also keeps a step whose makespan is within this fraction above
-        the best's (a record-to-record walk off the plateau; 0: never above it).
-    rescan_longest: the local searches that start from a few changed targets (after a
-        ruin-and-recreate step or or-3opt) scan the whole longest route again whenever the
-        makespan drops; False scans only the targets whose links changed, several times
-        quicker per step (``local_search_near``).
     """
 
     population: int = 25
@@ -116,8 +110,6 @@ class Params(FromFile):
     kick_after: int | None = 0
     kick_every: int = 4
     kick_steps: int = 20
-    rescan_longest: bool = True
-    walk_slack: float = 0.0
 
     def __post_init__(self) -> None:
         if self.default_patience is not None and self.default_patience < 1:
@@ -283,17 +275,10 @@ class _Search:
             if made == 0 or self.halt():
                 return
             snap = (routes.copy(), lens.copy())
-            if self._search_from(arr, order, active) == 0:
+            if local_search_active(self.cost, self.neigh, routes, lens, pre, rcost, route_of,
+                                   pos, order, self.limit, self.params.max_moves, active) == 0:
                 return
             active = self._changed_links(snap, arr)
-
-    def _search_from(self, arr: tuple[np.ndarray, ...], order: np.ndarray,
-                     active: np.ndarray) -> int:
-        """The local search from the targets in ``active`` (consumed); returns the moves."""
-        kernel = local_search_active if self.params.rescan_longest else local_search_near
-        routes, lens, pre, rcost, route_of, pos = arr
-        return int(kernel(self.cost, self.neigh, routes, lens, pre, rcost, route_of, pos, order,
-                          self.limit, self.params.max_moves, active))
 
     def _or_opt(self, routes: np.ndarray, lens: np.ndarray, pre: np.ndarray, rcost: np.ndarray,
                 route_of: np.ndarray, pos: np.ndarray, which: Iterable[int],
@@ -448,7 +433,8 @@ class _Search:
             active[routes[r, p - 1]] = active[routes[r, p + 1]] = active[x] = True
         active[0] = False
         order = self.rng.permutation(self.targets)
-        self._search_from(arr, order, active)
+        local_search_active(self.cost, self.neigh, routes, lens, pre, rcost, route_of, pos,
+                            order, self.limit, self.params.max_moves, active)
         if self.params.or_opt:  # or-3opt from the targets whose links the step changed
             self._alternate(arr, order, self._changed_links(cur, arr))
         return arr
@@ -480,11 +466,10 @@ class _Search:
         start = self._arrays_of(best)
         key = (float(start[3].max()), float(start[3].sum()))
         cur = start
-        slack = 1 + self.params.walk_slack + 1e-12
         if self.params.walk and self.walk is not None:
-            if float(self.walk[3].max()) <= key[0] * slack:
+            if float(self.walk[3].max()) <= key[0] * (1 + 1e-12):
                 cur = self.walk
-        at = key[0]  # the walk keeps within the slack above the best at the batch's start
+        at = float(cur[3].max())
         found = None
         for _ in range(steps):
             new = self.ils_step(cur)
@@ -492,8 +477,8 @@ class _Search:
                 nkey = (float(new[3].max()), float(new[3].sum()))
                 if nkey < key:
                     key, found = nkey, new
-                if found is new or (self.params.walk and nkey[0] <= at * slack):
-                    cur = new
+                if found is new or (self.params.walk and nkey[0] <= at * (1 + 1e-12)):
+                    cur, at = new, nkey[0]
             if self.halt():
                 break
         self.walk = cur
