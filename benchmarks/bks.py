@@ -12,12 +12,12 @@ at once). With ``--baseline`` each cell is also run with the search's newer phas
 switched off (``Params`` with ``or_opt=False, kick_after=None, walk=False``: the solver as it was
 before them), side by side in the same run; ``--variants`` names the variants to run
 instead (keys of ``VARIANTS``). With ``--cpu-time`` every clock the solve reads is the
-process's CPU time, so a budget is CPU seconds: what a run on a core of its own would get,
-on a shared machine where wall-clock budgets give each run only part of a core. Prints one row per cell (mean and worst gap
-to the BKS over the seeds, per variant) and a summary per size class and budget against
-the targets: mean <= 0.3 % and worst <= 0.8 % at 30 s for n <= 300, mean <= 2 % at 60 s
-for every n, within 1 % at 1 s for n <= 200. Without the instance folder it prints a
-message and exits 0.
+process's CPU time, so a budget is CPU seconds: what a run on a core of its own would
+get, on a shared machine where wall-clock budgets give each run only part of a core.
+Prints one row per cell (mean and worst gap to the BKS over the seeds, per variant) and
+a summary per size class and budget against the targets: mean <= 0.3 % and worst
+<= 0.8 % at 30 s for n <= 300, mean <= 2 % at 60 s for every n, within 1 % at 1 s for
+n <= 200. Without the instance folder it prints a message and exits 0.
 """
 
 from __future__ import annotations
