@@ -20,6 +20,7 @@ import numpy as np
 from ..bounds import lower_bound
 from ..mission import Mission
 from ..plan import Plan
+from ..sorties.repair import fit_true_times
 from ..validate import validate
 from .base import (
     Deadline,
@@ -115,6 +116,22 @@ def _warm_large() -> list[Mission]:
     return out
 
 
+def _warm_mixed() -> list[Mission]:
+    """Tiny missions for the large-field path of mixed fleets: with limits (two types of
+    two motion classes) and without any (one route per drone)."""
+    from ..fleet import Drone
+
+    pts = np.array(_TINY, dtype=np.float64) * 3.0
+    out = []
+    for motion in ("paper", "vehicle"):
+        a = Drone(speed=3.0, endurance=200.0, tank=1.5, swap_time=5.0, motion=motion)
+        b = Drone(speed=2.0, endurance=150.0, tank=1.0, swap_time=8.0, motion=motion)
+        out.append(Mission.build([0, 0, 0], pts, drones=[a, b, b], spray_time=1.0, dose=0.5))
+        out.append(Mission.build([0, 0, 0], pts, drones=[Drone(speed=3.0, motion=motion)] * 2,
+                                 spray_time=1.0))
+    return out
+
+
 def warm_up(method: str) -> None:
     """Compile (or load from numba's cache) every kernel a solve with ``method`` can reach,
     once per process, so that compilation does not eat into a solve's time limit: the
@@ -141,12 +158,18 @@ def warm_up(method: str) -> None:
     if mod.SORTIES == "search":  # the large-field path's kernels, on a tiny field
         try:
             from ..large.bound import sortie_bound
+            from ..large.bound_mixed import mixed_bound
+            from ..large.mixed import search as mixed_search
             from ..large.solve import search as sparse_search
 
             for tiny in _warm_large():
                 sparse_search(tiny, method=mod.NAME, stop=MaxIterations(4), seed=0,
                               progress=None, initial=None)
                 sortie_bound(tiny)
+            for tiny in _warm_mixed():
+                mixed_search(tiny, method=mod.NAME, stop=MaxIterations(4), seed=0,
+                             progress=None, initial=None)
+                mixed_bound(tiny)
         except Exception:
             log.debug("warm-up of the large-field path failed", exc_info=True)
     _WARM.add("bounds")
@@ -177,6 +200,10 @@ def solve(
     """
     mod = _module(method)
     mission.check_feasible()
+    if not (mod.SORTIES == "search" and (large_field(mission) or large_mixed(mission))):
+        from ..large.memory import check_dense
+
+        check_dense(mission, mod.NAME)  # a dense method: fail now if it cannot fit
     if params is None:
         params = mod.Params()
     elif not isinstance(params, mod.Params):
@@ -192,7 +219,8 @@ def solve(
     criteria = [c for c in (stop, runtime) if c is not None]
     crit: Stop | None = criteria[0] if len(criteria) == 1 else FirstOf(*criteria) if criteria else None
     result = _plan(mod, mission, params, crit, int(seed), progress, initial)
-    result.plan = result.plan.oriented().with_lower_bound(bound)
+    # every sortie in its quicker direction, then within its battery by the real turns
+    result.plan = fit_true_times(result.plan.oriented()).with_lower_bound(bound)
     validate(result.plan)
     result.runtime = time.perf_counter() - t0
     return result
@@ -204,6 +232,14 @@ def large_field(mission: Mission) -> bool:
     from ..large import is_large
 
     return is_large(mission) and mission.has_limits
+
+
+def large_mixed(mission: Mission) -> bool:
+    """True when the sparse path for mixed fleets or fleets without limits plans
+    ``mission`` (large/mixed.py)."""
+    from ..large import is_large_mixed
+
+    return is_large_mixed(mission)
 
 
 def _plan(mod: Any, mission: Mission, params: Any, stop: Stop | None, seed: int,
@@ -223,6 +259,11 @@ def _plan(mod: Any, mission: Mission, params: Any, stop: Stop | None, seed: int,
 
         return sparse_search(mission, method=mod.NAME, stop=stop or MaxIterations(2000),
                              seed=seed, progress=progress, initial=initial)
+    if mod.SORTIES == "search" and large_mixed(mission):  # mixed fleet or no limits
+        from ..large.mixed import search as mixed_search
+
+        return mixed_search(mission, method=mod.NAME, stop=stop or MaxIterations(2000),
+                            seed=seed, progress=progress, initial=initial)
     return search.plan(mod.SORTIES, mission, method=mod.NAME, single=single, stop=stop,
                        seed=seed, progress=progress, initial=initial)
 
