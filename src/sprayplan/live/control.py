@@ -52,6 +52,7 @@ from ._mav import ML
 from .clock import ScaledClock
 from .emulator import COPTER_MODES
 from .feed import LiveFeed
+from .holdup import hold_allowance, leg_index, replan_hold
 from .link import Link, LinkError, upload_verified_all
 from .sorties import Upload, base_sortie
 
@@ -81,8 +82,11 @@ class FlyOptions:
     landed_alt: float = 1.0
     connect_timeout: float = 10.0
     max_time: float = math.inf  # give up after this long (controller seconds)
+    upload: str = "hold"  # in flight: "hold" (stop, upload, resume) or "splice" (see module doc)
 
     def __post_init__(self) -> None:
+        if self.upload not in ("hold", "splice"):
+            raise ValueError(f"upload must be 'hold' or 'splice', got {self.upload!r}")
         for name in ("link_timeout", "home_tolerance", "budget", "connect_timeout"):
             if not getattr(self, name) > 0:
                 raise ValueError(f"{name} must be > 0")
@@ -94,7 +98,7 @@ class _Drone:
     link: Link
     queue: list[list[int]]
     alive: bool = True
-    phase: str = "ground"  # ground, air (on a sortie), hold (loitering), home (RTL), failed
+    phase: str = "ground"  # ground, air (on a sortie), hold (stopped for an upload), home (RTL), failed
     upload: Upload | None = None
     node: int | None = 0  # where the current leg began (None: a point in the air)
     point: np.ndarray = field(default_factory=lambda: np.zeros(3))
@@ -168,6 +172,8 @@ class MissionControl:
         self._draining = False
         self._low: dict[int, int] = {}  # drone -> index of the tree to come home after
         self._took: list[float] = []  # vehicle seconds from decision to accepted upload
+        self._holds: list[float] = []  # vehicle seconds each hold lasted
+        self.mode_rtts: list[float] = []  # wall seconds from a BRAKE sent to its ack
 
     # record ---------------------------------------------------------------------------
     def note(self, t: float, kind: str, drone: int | None, message: str, **extra: Any) -> None:
@@ -202,6 +208,11 @@ class MissionControl:
 
     def _cut(self, st: _Drone, t: float) -> np.ndarray:
         """End the leg in progress at t where the drone is; a spray in progress is aborted."""
+        if st.phase == "hold":  # holding since leg_t0, at rest where it stopped
+            self._seg(st, "hold", st.leg_t0, max(t, st.leg_t0), st.point, st.point, st.node,
+                      st.node)
+            st.leg_t0 = max(t, st.leg_t0)
+            return st.point.copy()
         p = self._position(st)
         if st.hold is not None or st.arrived is not None:
             x, t_arr = (st.hold[0], st.hold[2]) if st.hold is not None else st.arrived  # type: ignore[misc]
@@ -287,7 +298,7 @@ class MissionControl:
                 st.leg_t0 = t
         elif kind == "HEARTBEAT" and msg.type != ML.MAV_TYPE_GCS:
             armed = bool(msg.base_mode & ML.MAV_MODE_FLAG_SAFETY_ARMED)
-            if not armed and st.phase in ("air", "home"):
+            if not armed and st.phase in ("air", "home", "hold"):
                 rel = st.relative_alt
                 if rel is not None and rel < self.opt.landed_alt:
                     self._landed(st, t)
@@ -398,10 +409,15 @@ class MissionControl:
             return
         have, _ = self._battery(st, t)
         need = self._remaining_need(st, t) + fv.reserve(d)
+        if self.opt.upload == "hold":  # any re-plan holds it in the air meanwhile
+            need += hold_allowance(self)
         if have >= need or st.k in self._low:
             return
         why = (f"battery {pct}% ({have:.0f} s) is below the {need:.0f} s the rest of its "
                "sortie and the reserve need")
+        if self.opt.upload == "hold":
+            self._low_hold(st, t, have, why)
+            return
         cm = self._commit(st, t)
         if cm is not None and st.upload is not None:
             i, done = cm
@@ -417,6 +433,33 @@ class MissionControl:
         else:
             why += f"; not enough to finish up to its next take-over point ({cm[1] - t:.0f} s) and fly home"
         self._home(st, t, why)
+        self._pending.append(f"drone {st.k + 1} low battery")
+
+    def _low_hold(self, st: _Drone, t: float, have: float, why: str) -> None:
+        """Low battery, hold mode: home after the tree of the leg it flies when the battery
+        covers that tree, a hold, the flight home and the reserve; else RTL now."""
+        d = self.mission.drones[st.k]
+        i = leg_index(st)
+        up = st.upload
+        if i is not None and up is not None:
+            x = up.targets[i]
+            tm = self.mission.time_matrix(st.k)
+            if st.hold is not None or st.arrived is not None:
+                y, t_arr = (st.hold[0], st.hold[2]) if st.hold is not None \
+                    else st.arrived  # type: ignore[misc]
+                done = t_arr + float(self.tau[y]) + float(tm[y + 1, x + 1])
+            elif st.node is not None:
+                done = st.leg_t0 + float(tm[st.node, x + 1])
+            else:
+                done = st.leg_t0 + float(d.travel_time(st.point, self.fp[x + 1]))
+            done += float(self.tau[x])
+            if have >= (done - t) + hold_allowance(self) + float(tm[x + 1, 0]) + fv.reserve(d):
+                self._low[st.k] = i
+                self.note(t, "battery", st.k, f"drone {st.k + 1}: {why}; it goes home after "
+                          f"{self.mission.label(x)}")
+                self._pending.append(f"drone {st.k + 1} low battery")
+                return
+        self._home(st, t, why + "; not enough to finish the tree it flies to and fly home")
         self._pending.append(f"drone {st.k + 1} low battery")
 
     def _check_battery_spraying(self, st: _Drone, t: float) -> None:
@@ -464,7 +507,8 @@ class MissionControl:
         return self._upload_all([(st, up)], t)[0]
 
     def _upload_all(self, jobs: list[tuple[_Drone, Upload]], t: float, *,
-                    retries: int | None = None, timeout: float | None = None) -> list[bool]:
+                    retries: int | None = None, timeout: float | None = None,
+                    vehicle_timeout: float | None = None) -> list[bool]:
         """Upload and verify each drone's mission, all vehicles at once, up to ``retries``
         attempts each (default the options'), each protocol step waiting up to ``timeout``
         wall seconds (default the link's); True where the vehicle holds exactly that
@@ -478,7 +522,7 @@ class MissionControl:
             for j in todo:
                 jobs[j][0].uploads += 1
             errors = upload_verified_all([(jobs[j][0].link, jobs[j][1].items) for j in todo],
-                                         timeout=timeout)
+                                         timeout=timeout, vehicle_timeout=vehicle_timeout)
             left = []
             for j, e in zip(todo, errors, strict=True):
                 st, up = jobs[j]
@@ -607,8 +651,9 @@ class MissionControl:
         wall0 = time.perf_counter()
         self._pending.clear()  # what happens from here on calls for another re-plan
         forced: set[int] = set()
+        once = replan_hold if self.opt.upload == "hold" else MissionControl._replan_once
         for _ in range(3):
-            if self._replan_once(why, forced, wall0):
+            if once(self, why, forced, wall0):
                 break
 
     def _replan_once(self, why: str, forced: set[int], wall0: float) -> bool:

@@ -61,6 +61,7 @@ HOLDING = (COPTER_MODES["LOITER"], COPTER_MODES["GUIDED"], COPTER_MODES["BRAKE"]
 EKF_GOOD = (ML.EKF_ATTITUDE | ML.EKF_VELOCITY_HORIZ | ML.EKF_VELOCITY_VERT
             | ML.EKF_POS_HORIZ_ABS | ML.EKF_POS_VERT_ABS)
 NODE_TOL = 0.05  # metres: a point this close to a node is that node (items hold 1e-7 degrees)
+BRAKE_SHORT = 0.2  # metres: a stop ends at least this far short of the leg's next corner
 
 
 @dataclass
@@ -74,6 +75,7 @@ class Faults:
     refuse_uploads: int = 0  # the first N uploads are refused
     corrupt_readback: bool = False  # the mission read back differs from the one uploaded
     no_fix: bool = False  # EKF without absolute position, no GPS fix
+    strict_uploads: bool = False  # refuse a mission upload that comes while flying in AUTO
 
 
 @dataclass
@@ -139,6 +141,10 @@ class EmulatedVehicle:
         # battery seconds an RTL straight after the battery drop would land with
         self.after_drop: tuple[float, float] | None = None  # (drop time, seconds)
         self.armed_ever = False
+        self.braking: tuple[float, float, np.ndarray, np.ndarray, float, float] | None = None
+        # uploads begun while it flew in AUTO (a leg or a waypoint hold): (time, current item)
+        self.auto_uploads: list[tuple[float, int]] = []
+        self.holds: list[tuple[float, int]] = []  # (time, mode) of each BRAKE / LOITER taken
         self._drop_done = False
         self._last_command: tuple[int, float, float] | None = None
         self._last_result = 0
@@ -178,9 +184,11 @@ class EmulatedVehicle:
 
     def send_position(self, t: float) -> None:
         lla = self.geo.to_geodetic(self.pos)
+        v = np.round(self._velocity() * 100.0)  # cm/s, north, east, down
         self._send("global_position_int_send", self._ms(t), round(float(lla[0] * 1e7)),
                    round(float(lla[1] * 1e7)), round(float(lla[2] * 1000)),
-                   round(float((lla[2] - self.geo.alt) * 1000)), 0, 0, 0, 65535)
+                   round(float((lla[2] - self.geo.alt) * 1000)), int(v[1]), int(v[0]),
+                   int(-v[2]), 65535)
 
     def send_heartbeat(self) -> None:
         base = ML.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED | (ML.MAV_MODE_FLAG_SAFETY_ARMED
@@ -309,6 +317,9 @@ class EmulatedVehicle:
             if self.crashed or not self.armed:
                 self.t = t
                 return
+            if self.braking is not None:
+                self._braking_to(t)
+                return
             if self.hold is not None:
                 t0, t1, seq, p = self.hold
                 if t1 > t:
@@ -379,6 +390,7 @@ class EmulatedVehicle:
         self._advance_to(t)
         self.leg = None
         self.hold = None
+        self.braking = None
         if not self.landed:
             self.from_point = True
             # hold exactly the point it reports, so the ground station's record is exact
@@ -429,11 +441,81 @@ class EmulatedVehicle:
                     self.landed = False
                     self.landed_at = None
                 self._start_leg(t)
+        elif mode in HOLDING:
+            self._hold_mode(t, mode)
         else:
             self._stop(t)
             self.mode = mode
         self._event(t)
         self.send_heartbeat()
+
+    # holding (BRAKE, LOITER) and resuming ---------------------------------------------------
+    def _decel(self) -> float:
+        """The horizontal deceleration of a stop, m/s² (the vehicle's WPNAV_ACCEL)."""
+        vp = self.d.vehicle
+        return float(vp.WPNAV_ACCEL) if vp is not None else 2.5
+
+    def _hold_mode(self, t: float, mode: int) -> None:
+        """BRAKE / LOITER / GUIDED: from a leg it decelerates along the leg at ``_decel``
+        (stopping short of the leg's next corner) and then holds where it came to rest; from
+        a waypoint hold or at rest it holds where it is."""
+        self._advance_to(t)
+        lg = self.leg
+        if lg is None or self.landed:
+            self._stop(t)
+            self.mode = mode
+            return
+        i = next((j for j in range(1, len(lg.t)) if t <= lg.t[j]), len(lg.t) - 1)
+        seg = lg.p[i] - lg.p[i - 1]
+        dt = lg.t[i] - lg.t[i - 1]
+        length = float(np.linalg.norm(seg))
+        v = length / dt if dt > 0 else 0.0
+        a = self._decel()
+        left = float(np.linalg.norm(lg.p[i] - self.pos))
+        dist = min(v * v / (2.0 * a), max(0.0, left - BRAKE_SHORT))
+        self.holds.append((t, mode))
+        self.leg = None
+        self.mode = mode
+        if v <= 0.0 or dist <= 0.0 or length <= 0.0:
+            self._stop(t)
+            return
+        tau = (v - math.sqrt(max(0.0, v * v - 2.0 * a * dist))) / a
+        self.braking = (t, t + tau, self.pos.copy(), seg / length, v, a)
+        self.from_point = True
+
+    def _braking_to(self, t: float) -> None:
+        """Move along a stop in progress up to t; at rest it holds the point it reports."""
+        t0, t1, p0, u, v, a = self.braking  # type: ignore[misc]
+        tau = min(t, t1) - t0
+        self.pos = p0 + u * (v * tau - 0.5 * a * tau * tau)
+        self._drain(t)
+        if t >= t1:
+            self.braking = None
+            self._stop(t)
+
+    def _velocity(self) -> np.ndarray:
+        """Velocity now (east, north, up), m/s: along the leg's corner, or of the stop."""
+        if self.braking is not None:
+            t0, t1, _, u, v, a = self.braking
+            return u * max(0.0, v - a * (min(self.t, t1) - t0))
+        lg = self.leg
+        if lg is None or self.hold is not None:
+            return np.zeros(3)
+        for i in range(1, len(lg.t)):
+            if self.t <= lg.t[i]:
+                dt = lg.t[i] - lg.t[i - 1]
+                return (lg.p[i] - lg.p[i - 1]) / dt if dt > 0 else np.zeros(3)
+        return np.zeros(3)
+
+    def _upload_in_auto(self, t: float) -> bool:
+        """Note an upload begun while it flies in AUTO (a leg or a waypoint hold); True when
+        it is refused for that (``Faults.strict_uploads``)."""
+        if self.landed or self.mode != COPTER_MODES["AUTO"] or not self.armed:
+            return False
+        if self.leg is None and self.hold is None:
+            return False
+        self.auto_uploads.append((t, self.cur))
+        return self.faults.strict_uploads
 
     # receiving ----------------------------------------------------------------------------
     def _ack(self, t: float, command: int, result: int) -> None:
@@ -445,6 +527,9 @@ class EmulatedVehicle:
         if getattr(msg, "target_system", self.k + 1) not in (0, self.k + 1):
             return
         if kind == "MISSION_COUNT":
+            if self._upload_in_auto(t):
+                self._send("mission_ack_send", 255, 0, ML.MAV_MISSION_DENIED)
+                return
             if self.faults.refuse_uploads > 0:
                 self.faults.refuse_uploads -= 1
                 self._send("mission_ack_send", 255, 0, ML.MAV_MISSION_DENIED)
@@ -631,6 +716,8 @@ class VehicleRecord:
     armed_ever: bool
     uploads: list[tuple[float, bool, int, int | None]] = field(default_factory=list)
     after_drop: tuple[float, float] | None = None  # (drop time, left by an RTL at the drop)
+    auto_uploads: list[tuple[float, int]] = field(default_factory=list)
+    holds: list[tuple[float, int]] = field(default_factory=list)
 
 
 def _serve(mission: Mission, ports: list[int], faults: list[Faults], scale: float,
@@ -641,8 +728,8 @@ def _serve(mission: Mission, ports: list[int], faults: list[Faults], scale: floa
     fleet = EmulatorFleet(vehicles, clock, period)
     fleet._stop = stop
     fleet._run()
-    out.send([VehicleRecord(v.k, v.sprays, v.landings, v.armed_ever, v.uploads, v.after_drop)
-              for v in vehicles])
+    out.send([VehicleRecord(v.k, v.sprays, v.landings, v.armed_ever, v.uploads, v.after_drop,
+                            v.auto_uploads, v.holds) for v in vehicles])
     out.close()
     for v in vehicles:
         v.close()

@@ -227,6 +227,11 @@ class Link:
                          f"COMMAND_ACK for command {command}", resend=send)
         return int(ack.result)
 
+    def send_command(self, command: int, *params: float, confirmation: int = 0) -> None:
+        """COMMAND_LONG without waiting for its acknowledgement."""
+        p = [float(x) for x in params] + [0.0] * (7 - len(params))
+        self.conn.mav.command_long_send(self.target, 1, command, confirmation, *p)
+
     def set_mode(self, custom_mode: int) -> bool:
         res = self.command(ML.MAV_CMD_DO_SET_MODE, ML.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED,
                            custom_mode)
@@ -255,9 +260,12 @@ class _Transfer:
     the final MISSION_ACK and the comparison. Lost datagrams are resent every ``every`` s."""
 
     def __init__(self, link: Link, items: Sequence[dict[str, Any]], every: float,
-                 window: int, timeout: float | None = None) -> None:
+                 window: int, timeout: float | None = None,
+                 vehicle_timeout: float | None = None) -> None:
         self.link, self.items, self.every, self.window = link, items, every, max(1, window)
         self.timeout = link.timeout if timeout is None else timeout
+        self.vtimeout = vehicle_timeout
+        self.v_deadline = link.vehicle_time() + (vehicle_timeout or 0.0)
         self.state = "upload"
         self.sent = -1  # the last item sent (upload), or requested (read-back)
         self.got: dict[int, Any] = {}  # items read back, by seq
@@ -279,6 +287,7 @@ class _Transfer:
 
     def _progress(self) -> None:
         self.step_deadline = time.monotonic() + self.timeout
+        self.v_deadline = self.link.vehicle_time() + (self.vtimeout or 0.0)
         self.again = time.monotonic() + self.every
 
     def _request_window(self, again: bool = False) -> None:
@@ -347,11 +356,14 @@ class _Transfer:
         self.state = "ok"
 
     def tick(self, now: float) -> None:
-        if now > self.step_deadline:
+        late = self.vtimeout is not None and self.link.vehicle_time() > self.v_deadline
+        if now > self.step_deadline or late:
             missing = min(set(range(self.count)) - set(self.got), default=0)
             what = {"upload": "MISSION_REQUEST / MISSION_ACK", "list": "MISSION_COUNT",
                     "items": f"MISSION_ITEM_INT {missing}"}[self.state]
-            self._fail(f"no {what} within {self.timeout:g} s")
+            limit = f"{self.vtimeout:g} s of the vehicle's time" if late \
+                else f"{self.timeout:g} s"
+            self._fail(f"no {what} within {limit}")
             return
         if now < self.again:
             return
@@ -370,13 +382,17 @@ class _Transfer:
 
 def upload_verified_all(jobs: Sequence[tuple[Link, Sequence[dict[str, Any]]]],
                         every: float = 0.5, window: int = READ_WINDOW,
-                        timeout: float | None = None) -> list[LinkError | None]:
+                        timeout: float | None = None,
+                        vehicle_timeout: float | None = None) -> list[LinkError | None]:
     """Upload each (link, items) and read it back, all vehicles at once; for each, None when
     its mission was accepted and read back identical, else the LinkError. ``window``: item
     requests of the read-back in flight at once (1: strictly one after another).
-    ``timeout``: wall seconds each step may wait (default: each link's). Every message read
-    meanwhile is queued in its link's ``events``, in order."""
-    tr = [_Transfer(link, items, every, window, timeout) for link, items in jobs]
+    ``timeout``: wall seconds each step may wait (default: each link's);
+    ``vehicle_timeout``: also at most this many seconds of the vehicle's own clock (its
+    reports' time stamps), so that a loaded ground station does not wait longer in the
+    vehicle's time. Every message read meanwhile is queued in its link's ``events``, in
+    order."""
+    tr = [_Transfer(link, items, every, window, timeout, vehicle_timeout) for link, items in jobs]
     by_link = {id(x.link): x for x in tr}
     links = {id(x.link): x.link for x in tr}
     for lk in list(links.values()):
@@ -404,3 +420,52 @@ def upload_verified_all(jobs: Sequence[tuple[Link, Sequence[dict[str, Any]]]],
             if not x.done:
                 x.tick(now)
     return [x.error for x in tr]
+
+
+def command_all(jobs: Sequence[tuple[Link, int, Sequence[float]]], every: float = 0.3,
+                timeout: float | None = None) -> list[int | None]:
+    """Send each (link, command, params) at once and wait for every COMMAND_ACK (resent every
+    ``every`` wall seconds); for each the MAV_RESULT, None when none came within ``timeout``
+    (default each link's). Each link's ``reply_time`` is left at its acknowledgement's
+    vehicle time when there is one; every message read meanwhile is queued in ``events``."""
+    out: list[int | None] = [None] * len(jobs)
+    when: list[float] = [0.0] * len(jobs)
+    tries = [0] * len(jobs)
+    for lk, c, p in jobs:
+        lk.pump()
+        lk.send_command(c, *p)
+    start = time.monotonic()
+    again = start + every
+    links = {id(lk): lk for lk, _, _ in jobs}
+    for lk, _, _ in jobs:
+        links.update({id(o): o for o in lk.others})
+    fds = [fd for fd in (getattr(lk.conn, "fd", None) for lk in links.values())
+           if isinstance(fd, int) and fd >= 0]
+    while any(r is None for r in out):
+        now = time.monotonic()
+        if any(now - start > (lk.timeout if timeout is None else timeout)
+               for (lk, _, _), r in zip(jobs, out, strict=True) if r is None):
+            break
+        if fds:
+            try:
+                select.select(fds, [], [], 0.003)
+            except (OSError, ValueError):
+                time.sleep(0.001)
+        for lk in links.values():
+            for t, msg in lk.pump():
+                if msg.get_type() != "COMMAND_ACK":
+                    continue
+                for j, (lj, c, _) in enumerate(jobs):
+                    if lj is lk and out[j] is None and int(msg.command) == c:
+                        out[j], when[j] = int(msg.result), t
+                        break
+        if time.monotonic() > again:
+            again = time.monotonic() + every
+            for j, (lk, c, p) in enumerate(jobs):
+                if out[j] is None:
+                    tries[j] = min(tries[j] + 1, 255)
+                    lk.send_command(c, *p, confirmation=tries[j])
+    for j, (lk, _, _) in enumerate(jobs):
+        if out[j] is not None:
+            lk.reply_time = when[j]
+    return out

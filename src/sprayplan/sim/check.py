@@ -16,6 +16,8 @@ Guarantees checked:
   history ends in the air failed at that moment;
 - a leg from a node starts at that node's point and at the node the previous segment
   ended at;
+- a hold (live logs: stopped in the air for a new mission) stays where it is; the leg after
+  it, from rest at that point, takes the straight flight time from there;
 - an RTL (the vehicle's return from rest at a point in the air, a spray point's or not, in
   live logs) ends at the base and takes the RTL time from that point (``fleet_view.rtl_time``);
 - a leg cut in the air has flown what its duration allows (the paper's straight legs), or
@@ -121,7 +123,7 @@ def _pt(p: np.ndarray) -> str:
 
 
 def _in_air(s: Segment) -> bool:
-    return s.kind == "spray" or (s.kind == "fly" and s.node1 != 0)
+    return s.kind in ("spray", "hold") or (s.kind == "fly" and s.node1 != 0)
 
 
 def _check_drone(h: History, k: int, fp: np.ndarray, tau: np.ndarray, dose: np.ndarray,
@@ -174,6 +176,8 @@ def _check_drone(h: History, k: int, fp: np.ndarray, tau: np.ndarray, dose: np.n
             battery -= _drain(h.factors[k], s.t0, s.t1)
             if battery < -tol * max(1.0, e_full if math.isfinite(e_full) else 1.0):
                 out.append(f"{where}: battery {battery:.3f} s below zero")
+        if s.kind == "hold" and (_off(s.p0, s.p1) or s.node0 != s.node1):
+            out.append(f"{where} moves while it holds")
         if s.kind == "fly":
             _check_leg(h, k, i, fp, tol, out)
             if s.node1 == 0 and math.isfinite(e_full) and battery < res - tol * e_full:
@@ -246,7 +250,8 @@ def _check_leg(h: History, k: int, i: int, fp: np.ndarray, tol: float, out: list
             want = float(mission.leg_time(k, s.leg_from, s.node1))
         else:  # straight from a point in the air
             got, want = dur, float(d.travel_time(s.p0, fp[s.node1]))
-            if mission.heights is not None or mission.motion == "vehicle":
+            rest = i > 0 and segs[i - 1].kind == "hold"  # from rest, where it held
+            if not rest and (mission.heights is not None or mission.motion == "vehicle"):
                 out.append(f"{where} flies straight from a point in the air: with the "
                            "flight-height or vehicle model a cut leg must be finished first")
         if not _close(got, want, tol):

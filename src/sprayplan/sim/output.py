@@ -20,7 +20,8 @@ from .check import HistoryReport
 from .engine import History
 
 FORMAT = "sprayplan.timeline/1"
-KIND_COLOURS = {"fly": "#9ecae1", "spray": "#31a354", "swap": "#969696", "aborted": "#e6550d"}
+KIND_COLOURS = {"fly": "#9ecae1", "spray": "#31a354", "swap": "#969696", "aborted": "#e6550d",
+                "hold": "#fdd0a2"}
 
 
 def _f(v: float) -> float | None:
@@ -69,7 +70,7 @@ def gantt_figure(h: History) -> Figure:
     m = mission.m
     fig, ax = plt.subplots(figsize=(13, 1.2 + 0.7 * m))
     for k, segs in enumerate(h.segments):
-        for kind in ("fly", "spray", "swap", "aborted"):
+        for kind in ("fly", "spray", "swap", "hold", "aborted"):
             bars = [(s.t0, s.t1 - s.t0) for s in segs
                     if (s.kind == kind and not s.aborted) or (kind == "aborted" and s.aborted)]
             if bars:

@@ -1,0 +1,301 @@
+"""Re-planning in flight by hold, upload, resume (``FlyOptions.upload = "hold"``, the default).
+
+A new mission goes to a vehicle only while it holds: every drone in the air that still has
+a tree ahead is first stopped (BRAKE: the flight controller decelerates along its leg and
+holds where it comes to rest; a drone spraying a tree is stopped when that spray is over),
+then the unsprayed trees are re-planned from where the drones will go on, the new missions
+are uploaded and read back, all vehicles at once, and only then is each drone set to the
+item it was flying to (MAV_CMD_DO_SET_MISSION_CURRENT) and resumed (AUTO). A drone always
+goes on along the leg it was stopped on (the same items in the new mission, so the same
+clearance-checked path) and the new mission replaces what comes after that leg's tree.
+
+A drone whose new mission is refused or reads back different is never resumed: it is sent
+home (RTL) from where it holds and its trees go to the others. The record gets the leg cut
+where the drone came to rest, a ``hold`` segment, and a leg from that point at rest to the
+tree (the checker times it from rest, as the emulator flies it).
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from typing import TYPE_CHECKING
+
+from ..errors import InfeasibleError
+from ..sim import fleet_view as fv
+from ..sim.engine import ReplanRecord
+from ..sim.replan import Start, replan
+from ._mav import ML
+from .emulator import COPTER_MODES
+from .link import LinkError, command_all
+from .sorties import Upload, base_sortie
+
+if TYPE_CHECKING:
+    from .control import MissionControl, _Drone
+
+REST_SPEED = 0.05  # m/s: a vehicle reporting less is at rest
+HOLD_VEHICLE_TIMEOUT = 15.0  # vehicle seconds a stop, or a step of an upload, may take
+
+
+def leg_index(st: _Drone) -> int | None:
+    """Index in its mission's targets of the tree whose leg it flies (or will fly once the
+    spray in progress is over); None when only the flight home is left."""
+    up = st.upload
+    if up is None:
+        return None
+    i = st.next_idx
+    if st.hold is not None or st.arrived is not None:
+        x = st.hold[0] if st.hold is not None else st.arrived[0]  # type: ignore[index]
+        i = up.targets.index(x) + 1
+    return i if i < len(up.targets) else None
+
+
+def hold_allowance(mc: MissionControl) -> float:
+    """Vehicle seconds a hold is expected to last (the longest of the recent ones)."""
+    return max(mc._holds[-8:], default=3.0)
+
+
+def _at_rest(msg: object) -> bool:
+    v = [float(getattr(msg, f)) / 100.0 for f in ("vx", "vy", "vz")]
+    return math.sqrt(sum(x * x for x in v)) < REST_SPEED
+
+
+def stop_all(mc: MissionControl, drones: list[_Drone]) -> list[_Drone]:
+    """BRAKE each drone (one spraying once its spray is over) and wait until it reports rest;
+    its leg is cut where it stopped and it enters the ``hold`` phase. Returns those holding."""
+    brake = COPTER_MODES["BRAKE"]
+    waiting = {st.k: st for st in drones}
+    sent: dict[int, float] = {}  # drone -> wall time the BRAKE went
+    mode_at: dict[int, float] = {}  # drone -> vehicle time its BRAKE was acknowledged
+    t_start = {st.k: st.link.vehicle_time() for st in drones}
+    held: list[_Drone] = []
+    mc._draining = True  # no battery decisions while it stops: the re-plan takes them
+    try:
+        while waiting:
+            for st in list(waiting.values()):
+                if st.k not in sent and st.hold is None and st.arrived is None:
+                    st.link.send_command(ML.MAV_CMD_DO_SET_MODE,
+                                         ML.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED, brake)
+                    sent[st.k] = time.perf_counter()
+                elif st.k in sent and st.k not in mode_at \
+                        and time.perf_counter() - sent[st.k] > 0.3:
+                    st.link.send_command(ML.MAV_CMD_DO_SET_MODE,
+                                         ML.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED, brake,
+                                         confirmation=1)
+                    sent[st.k] = time.perf_counter()
+            for st in list(waiting.values()):
+                try:
+                    st.link.pump(wait=0.002 if st is next(iter(waiting.values())) else 0.0)
+                except (OSError, ConnectionError) as e:
+                    mc.fail(st.k, f"link error: {e}")
+                while st.link.events and st.alive and st.k in waiting:
+                    t, msg = st.link.events.popleft()
+                    kind = msg.get_type()
+                    if kind == "COMMAND_ACK" and int(msg.command) == ML.MAV_CMD_DO_SET_MODE \
+                            and st.k in sent and st.k not in mode_at:
+                        if int(msg.result) != ML.MAV_RESULT_ACCEPTED:
+                            mc._home(st, t, "refused BRAKE")
+                            break
+                        mode_at[st.k] = t
+                        mc.mode_rtts.append(time.perf_counter() - sent[st.k])
+                    mc._handle(st, t, msg)
+                    if kind == "GLOBAL_POSITION_INT" and st.k in mode_at and t >= mode_at[st.k] \
+                            and _at_rest(msg) and st.phase == "air":
+                        mc._cut(st, t)  # the leg (or a spray the stop cut) ends here
+                        st.phase = "hold"
+                        held.append(st)
+                        waiting.pop(st.k)
+                if not st.alive or st.phase != "air":
+                    waiting.pop(st.k, None)
+                    continue
+                if st.k in waiting and st.link.vehicle_time() - t_start[st.k] \
+                        > HOLD_VEHICLE_TIMEOUT:
+                    mc._home(st, st.link.vehicle_time(), "no stop (BRAKE) within "
+                             f"{HOLD_VEHICLE_TIMEOUT:g} s")
+                    waiting.pop(st.k, None)
+            mc._check_links(mc.clock.now())
+            for k in [k for k, st in waiting.items() if not st.alive]:
+                waiting.pop(k)
+    finally:
+        mc._draining = False
+    return [st for st in held if st.alive and st.phase == "hold"]
+
+
+def resume_all(mc: MissionControl, jobs: list[tuple[_Drone, Upload]]) -> None:
+    """Set each holding drone's current item (the one it flies to) and resume AUTO; the hold
+    is recorded up to the acknowledgement. A drone that refuses is sent home."""
+    if not jobs:
+        return
+    cur = [int(st.link.t.current or 1) for st, _ in jobs]
+    res = command_all([(st.link, ML.MAV_CMD_DO_SET_MISSION_CURRENT, [float(c)])
+                       for (st, _), c in zip(jobs, cur, strict=True)])
+    go = []
+    for (st, up), r in zip(jobs, res, strict=True):
+        if r != ML.MAV_RESULT_ACCEPTED:
+            mc._home(st, st.link.vehicle_time(), "refused to set its current item")
+        else:
+            go.append((st, up))
+    res = command_all([(st.link, ML.MAV_CMD_DO_SET_MODE,
+                        [float(ML.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED), float(COPTER_MODES["AUTO"])])
+                       for st, _ in go])
+    for (st, up), r in zip(go, res, strict=True):
+        if r != ML.MAV_RESULT_ACCEPTED:
+            mc._home(st, st.link.vehicle_time(), "refused AUTO")
+            continue
+        t = st.link.reply_time
+        mc._drain(st, until=t)
+        if not st.alive or st.phase != "hold":
+            continue
+        t0 = st.leg_t0
+        mc._seg(st, "hold", t0, max(t, t0), st.point, st.point, st.node, st.node)
+        mc._holds.append(max(0.0, t - t0))
+        st.phase, st.leg_t0, st.upload, st.since = "air", max(t, t0), up, max(t, t0)
+        mc.note(t, "resume", st.k, f"drone {st.k + 1} resumed (AUTO) at item {st.link.t.current}"
+                f" after holding {t - t0:.1f} s")
+
+
+def replan_hold(mc: MissionControl, why: str, forced: set[int], wall0: float) -> bool:
+    """One re-plan by hold, upload, resume (see the module doc). False: try again."""
+    m = mc.mission
+    for st in mc.drones:
+        mc._drain(st)
+    t = max(st.link.vehicle_time() for st in mc.drones)
+    stop: list[_Drone] = []
+    for st in mc.drones:
+        if not st.alive or st.phase != "air" or st.k in forced:
+            continue
+        heard = st.link.t.heard
+        if heard is None or (mc.clock.now() - heard) / mc.clock.scale > 1.0:
+            forced.add(st.k)  # no upload to a drone out of touch: it keeps its mission
+            continue
+        if leg_index(st) is not None:
+            stop.append(st)
+    held = stop_all(mc, stop)
+    for st in mc.drones:  # what the others reported meanwhile
+        mc._drain(st)
+    t = max([t] + [st.link.vehicle_time() for st in mc.drones])
+    allow = hold_allowance(mc)
+    starts: list[Start] = []
+    keep: dict[int, list[int]] = {}
+    lows: set[int] = set()
+    busy: set[int] = set()
+    for st in mc.drones:
+        if not st.alive:
+            continue
+        d = m.drones[st.k]
+        e, c = fv.endurance(d), fv.tank(d)
+        planned = [x for x in (st.upload.targets if st.upload else ()) if x not in mc.sprays]
+        planned += [x for s in st.queue for x in s if x not in mc.sprays]
+        if st.phase == "hold" and st.upload is not None:
+            up = st.upload
+            i = st.next_idx
+            if i >= len(up.targets) or up.targets[i] in mc.sprays:
+                why_home = "nothing left ahead" if i >= len(up.targets) else \
+                    f"{m.label(up.targets[i])}, the tree it flies to, was sprayed by drone " \
+                    f"{mc.sprays[up.targets[i]].drone + 1} meanwhile"
+                mc._home(st, st.link.vehicle_time(), why_home)
+                forced.add(st.k)
+                ready = st.home_eta + fv.swap_time(d) if st.alive else t
+                if st.alive:
+                    starts.append(Start(st.k, ready, 0, mc.fp[0].copy(), e, c, 1.0,
+                                        planned, ready))
+                continue
+            x = up.targets[i]
+            t_go = t + allow
+            done = t_go + float(d.travel_time(st.point, mc.fp[x + 1])) + float(mc.tau[x])
+            kept = list(up.targets[:i + 1])
+            fresh = [y for y in kept if y not in mc.sprays]
+            busy.update(fresh)
+            keep[st.k] = kept
+            b = st.battery - (done - st.leg_t0)
+            now, agrees = mc._battery(st, t)
+            if not agrees:
+                b = min(b, now - (done - t) - e / 100.0)
+            tank = st.tank - float(sum(mc.dose[y] for y in fresh))
+            if st.k in mc._low:  # low battery: home after that tree, then a swap
+                mc._low.pop(st.k, None)
+                lows.add(st.k)
+                ready = done + float(m.time_matrix(st.k)[x + 1, 0]) + fv.swap_time(d)
+                starts.append(Start(st.k, ready, 0, mc.fp[0].copy(), e, c, 1.0,
+                                    [y for y in planned if y not in busy], ready))
+                continue
+            starts.append(Start(st.k, done, x + 1, mc.fp[x + 1].copy(), b, tank, 1.0,
+                                [y for y in planned if y not in busy], done))
+            continue
+        if st.phase == "air":  # it finishes its sortie as uploaded, then swaps
+            busy.update(y for y in (st.upload.targets if st.upload else ())
+                        if y not in mc.sprays)
+            ready = t + mc._remaining_need(st, t) + fv.swap_time(d)
+        elif st.phase == "home":
+            ready = st.home_eta + fv.swap_time(d)
+        else:
+            ready = max(t, st.leg_t0) + (0.0 if st.swapped else fv.swap_time(d))
+        starts.append(Start(st.k, ready, 0, mc.fp[0].copy(), e, c, 1.0,
+                            [y for y in planned if y not in busy], ready))
+    pool = [x for x in range(m.n) if x not in mc.sprays and x not in busy]
+    res = replan(m, t, starts, pool, budget=mc.opt.budget, rounds=mc.opt.rounds,
+                 seed=mc.opt.seed * 1_000_003 + len(mc.replans))
+    ok = True
+    uploads: list[tuple[_Drone, Upload]] = []
+    resume: list[tuple[_Drone, Upload]] = []
+    for s, dp in zip(starts, res.plans, strict=True):
+        st = mc.drones[s.drone]
+        st.queue = [list(q) for q in dp.sorties]
+        if st.k not in keep or not st.alive or st.upload is None or st.phase != "hold":
+            continue
+        kept, old = keep[st.k], st.upload
+        more = [] if st.k in lows else list(dp.first)
+        if st.k in lows:
+            st.queue = [list(q) for q in ([dp.first] if dp.first else []) + dp.sorties]
+        try:
+            up = base_sortie(m, st.k, kept + more, mc.export)
+        except InfeasibleError as e:
+            mc.note(t, "clearance", st.k, f"drone {st.k + 1}: {e}; it finishes its sortie as "
+                    "it is")
+            resume.append((st, old))
+            forced.add(st.k)
+            ok = False
+            continue
+        end = old.arrive[len(kept) - 1]
+        if up.items[:end + 1] != old.items[:end + 1]:
+            mc.note(t, "upload", st.k, f"drone {st.k + 1}: the new mission would change the "
+                    "leg it holds on; it finishes its sortie as it is")
+            resume.append((st, old))
+            forced.add(st.k)
+            ok = False
+            continue
+        if up.items == old.items:
+            resume.append((st, old))
+        else:
+            uploads.append((st, up))
+    verified = mc._upload_all(uploads, t, retries=1, vehicle_timeout=HOLD_VEHICLE_TIMEOUT)
+    for (st, up), good in zip(uploads, verified, strict=True):
+        if good:
+            resume.append((st, up))
+            mc._took.append(max(0.0, st.link.reply_time - t))
+        else:
+            # never resumed on a mission not verified: home from where it holds, out
+            mc.fail(st.k, "its new mission could not be uploaded and verified while it held",
+                    listening=True)
+            ok = False
+    try:
+        resume_all(mc, resume)
+    except LinkError as e:  # pragma: no cover - command_all does not raise
+        mc.note(t, "resume", None, str(e))
+    latency = time.perf_counter() - wall0
+    mc.latencies.append(latency)
+    positions = {s.drone: [float(v) for v in s.point] for s in starts}
+    mc.replans.append(ReplanRecord(t, latency, res.makespan, len(pool), res.unserved,
+                                   res.rounds, res.moves, res.plans, positions))
+    mc.unserved = list(res.unserved)
+    msg = (f"re-plan ({why}): {len(pool)} trees for {len(starts)} drones, completion "
+           f"{res.makespan:.1f} s; {len(held)} held, {len(uploads)} uploads; decision, "
+           f"hold, uploads and resume {latency * 1000:.0f} ms")
+    if res.unserved:
+        msg += f"; {len(res.unserved)} trees no drone left can reach: unserved"
+    mc.note(t, "replan", None, msg, latency=latency, makespan=res.makespan)
+    if mc.feed is not None:
+        mc.feed.write({"type": "replan", "t": t, "unserved": list(res.unserved),
+                       "plans": [{"drone": p.drone, "first": p.first, "sorties": p.sorties}
+                                 for p in res.plans]})
+    return ok
