@@ -223,7 +223,8 @@ def test_cli_flies_against_the_emulator(plan: Plan, tmp_path: Path,
     clock = ScaledClock(SCALE)
     ports = _ports(m.m)
     faults = [Faults(crash_at=50.0 if k == 0 else None) for k in range(m.m)]
-    args = ["fly", str(f), "--auto", "--time-scale", str(SCALE), "--out", str(tmp_path)]
+    args = ["fly", str(f), "--auto", "--time-scale", str(SCALE), "--out", str(tmp_path),
+            "--link-timeout", "30"]
     for k, p in enumerate(ports):
         args += ["--vehicle", f"{k + 1}=udp:127.0.0.1:{p}"]
     with EmulatorProcess(m, ports, clock, faults):
@@ -279,7 +280,7 @@ def test_a_replanned_mission_failing_the_clearance_check_is_never_uploaded(
     real = control.base_sortie
 
     def strict(mission: Mission, drone: int, targets: list[int], options: ExportOptions):
-        airborne = mc_box and mc_box[0].drones[drone].phase == "air"
+        airborne = mc_box and mc_box[0].drones[drone].phase in ("air", "hold")
         if airborne:
             options = ExportOptions(crown_radius=50.0, crown_margin=options.crown_margin)
         return real(mission, drone, targets, options)

@@ -88,7 +88,8 @@ def test_rtl_from_a_spray_point_reached_before_the_command(
         return orig(self, mode)
 
     monkeypatch.setattr(Link, "set_mode", late)
-    mc, vs, h = _fly(plan, [Faults(battery_drop=(30.0, 50.0)), Faults(), Faults()])
+    mc, vs, h = _fly(plan, [Faults(battery_drop=(30.0, 50.0)), Faults(), Faults()],
+                     upload="splice")
     assert seen and mc.aborted, "the stall did not end at a spray point"
     rep = check_history(h, tol=1e-3)  # type: ignore[arg-type]
     assert rep.ok, rep.violations[:3]
@@ -97,18 +98,19 @@ def test_rtl_from_a_spray_point_reached_before_the_command(
 
 def test_a_late_upload_never_doses_a_tree_twice(
         plan: Plan, monkeypatch: pytest.MonkeyPatch) -> None:
-    """A re-plan's uploads held up for longer than the take-over margin (one drone fails,
+    """In-air splice uploads (``upload="splice"``) held up for longer than the take-over
+    margin (one drone fails,
     the ground station stalls): the drones that went past their take-over points are sent
     home, and no tree that one of them sprayed meanwhile is sprayed again by another."""
     orig = lc.upload_verified_all
 
-    def stalled(jobs: Any, timeout: float | None = None) -> Any:
+    def stalled(jobs: Any, **kw: Any) -> Any:
         if any(link.t.armed for link, _ in jobs):
             _stall(1.8)  # about 54 emulated seconds: past a take-over point and one tree
-        return orig(jobs, timeout=timeout)
+        return orig(jobs, **kw)
 
     monkeypatch.setattr(lc, "upload_verified_all", stalled)
-    mc, vs, h = _fly(plan, [Faults(), Faults(), Faults(crash_at=40.0)])
+    mc, vs, h = _fly(plan, [Faults(), Faults(), Faults(crash_at=40.0)], upload="splice")
     phys = _physical(vs)
     assert max(phys.values()) == 1, phys
     assert not mc.doubled

@@ -74,6 +74,9 @@ def add_parser(sub: Any, number: Any) -> None:
     p.add_argument("--budget", type=number, default=0.1,
                    help="in-flight re-plan budget, s (default 0.1)")
     p.add_argument("--seed", type=int, default=0, help="re-plan seed")
+    p.add_argument("--upload", choices=("hold", "splice"), default="hold",
+                   help="new missions in flight: hold (stop, upload, resume; default) or "
+                        "splice (uploaded while it flies, changing only later items)")
     p.add_argument("--out", default="sprayplan-out/fly", help="output folder")
     e = p.add_argument_group("mission items (as the exporter writes them)")
     e.add_argument("--frame", default="relative", choices=["relative", "amsl"])
@@ -130,7 +133,8 @@ def cmd_fly(args: argparse.Namespace) -> int:
                            takeoff_clearance=args.takeoff_clearance,
                            crown_radius=args.crown_radius, crown_margin=args.crown_margin)
     opts = FlyOptions(auto=args.auto, link_timeout=args.link_timeout,
-                      home_tolerance=args.home_tolerance, budget=args.budget, seed=args.seed)
+                      home_tolerance=args.home_tolerance, budget=args.budget, seed=args.seed,
+                      upload=args.upload)
 
     def confirm(k: int, up: Any) -> bool:
         print(f"drone {k + 1}: mission of {len(up.targets)} trees uploaded and verified. "

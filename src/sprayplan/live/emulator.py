@@ -76,6 +76,7 @@ class Faults:
     corrupt_readback: bool = False  # the mission read back differs from the one uploaded
     no_fix: bool = False  # EKF without absolute position, no GPS fix
     strict_uploads: bool = False  # refuse a mission upload that comes while flying in AUTO
+    refuse_in_air: int = 0  # the first N uploads that come while it is in the air are refused
 
 
 @dataclass
@@ -145,6 +146,7 @@ class EmulatedVehicle:
         # uploads begun while it flew in AUTO (a leg or a waypoint hold): (time, current item)
         self.auto_uploads: list[tuple[float, int]] = []
         self.holds: list[tuple[float, int]] = []  # (time, mode) of each BRAKE / LOITER taken
+        self.modes: list[tuple[float, int]] = []  # (time, mode) of every mode change
         self._drop_done = False
         self._last_command: tuple[int, float, float] | None = None
         self._last_result = 0
@@ -429,6 +431,7 @@ class EmulatedVehicle:
     def set_mode(self, t: float, mode: int) -> None:
         if mode == self.mode and mode != COPTER_MODES["AUTO"]:
             return
+        self.modes.append((t, mode))
         if mode == COPTER_MODES["RTL"]:
             self._rtl(t)
         elif mode == COPTER_MODES["AUTO"]:
@@ -509,7 +512,10 @@ class EmulatedVehicle:
 
     def _upload_in_auto(self, t: float) -> bool:
         """Note an upload begun while it flies in AUTO (a leg or a waypoint hold); True when
-        it is refused for that (``Faults.strict_uploads``)."""
+        it is refused for that (``Faults.strict_uploads``) or as ``Faults.refuse_in_air``."""
+        if not self.landed and self.faults.refuse_in_air > 0:
+            self.faults.refuse_in_air -= 1
+            return True
         if self.landed or self.mode != COPTER_MODES["AUTO"] or not self.armed:
             return False
         if self.leg is None and self.hold is None:
@@ -718,6 +724,7 @@ class VehicleRecord:
     after_drop: tuple[float, float] | None = None  # (drop time, left by an RTL at the drop)
     auto_uploads: list[tuple[float, int]] = field(default_factory=list)
     holds: list[tuple[float, int]] = field(default_factory=list)
+    modes: list[tuple[float, int]] = field(default_factory=list)
 
 
 def _serve(mission: Mission, ports: list[int], faults: list[Faults], scale: float,
@@ -729,7 +736,7 @@ def _serve(mission: Mission, ports: list[int], faults: list[Faults], scale: floa
     fleet._stop = stop
     fleet._run()
     out.send([VehicleRecord(v.k, v.sprays, v.landings, v.armed_ever, v.uploads, v.after_drop,
-                            v.auto_uploads, v.holds) for v in vehicles])
+                            v.auto_uploads, v.holds, v.modes) for v in vehicles])
     out.close()
     for v in vehicles:
         v.close()

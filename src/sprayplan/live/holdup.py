@@ -69,6 +69,7 @@ def stop_all(mc: MissionControl, drones: list[_Drone]) -> list[_Drone]:
     mode_at: dict[int, float] = {}  # drone -> vehicle time its BRAKE was acknowledged
     t_start = {st.k: st.link.vehicle_time() for st in drones}
     held: list[_Drone] = []
+    wall0 = time.perf_counter()
     mc._draining = True  # no battery decisions while it stops: the re-plan takes them
     try:
         while waiting:
@@ -83,11 +84,19 @@ def stop_all(mc: MissionControl, drones: list[_Drone]) -> list[_Drone]:
                                          ML.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED, brake,
                                          confirmation=1)
                     sent[st.k] = time.perf_counter()
+            first = True
+            for o in mc.drones:  # every link read (its reports queued), so none looks silent
+                if o.alive and o.k not in waiting:
+                    try:
+                        o.link.pump()
+                    except (OSError, ConnectionError):
+                        pass
             for st in list(waiting.values()):
                 try:
-                    st.link.pump(wait=0.002 if st is next(iter(waiting.values())) else 0.0)
+                    st.link.pump(wait=0.002 if first else 0.0)
                 except (OSError, ConnectionError) as e:
                     mc.fail(st.k, f"link error: {e}")
+                first = False
                 while st.link.events and st.alive and st.k in waiting:
                     t, msg = st.link.events.popleft()
                     kind = msg.get_type()
@@ -108,14 +117,14 @@ def stop_all(mc: MissionControl, drones: list[_Drone]) -> list[_Drone]:
                 if not st.alive or st.phase != "air":
                     waiting.pop(st.k, None)
                     continue
-                if st.k in waiting and st.link.vehicle_time() - t_start[st.k] \
-                        > HOLD_VEHICLE_TIMEOUT:
-                    mc._home(st, st.link.vehicle_time(), "no stop (BRAKE) within "
-                             f"{HOLD_VEHICLE_TIMEOUT:g} s")
+                late_v = st.link.vehicle_time() - t_start[st.k] > HOLD_VEHICLE_TIMEOUT
+                if st.k in waiting and (late_v or time.perf_counter() - wall0 > st.link.timeout):
                     waiting.pop(st.k, None)
-            mc._check_links(mc.clock.now())
-            for k in [k for k, st in waiting.items() if not st.alive]:
-                waiting.pop(k)
+                    if late_v:
+                        mc._home(st, st.link.vehicle_time(), "no stop (BRAKE) within "
+                                 f"{HOLD_VEHICLE_TIMEOUT:g} s")
+                    else:
+                        mc.fail(st.k, f"silent for {st.link.timeout:g} s while it was to stop")
     finally:
         mc._draining = False
     return [st for st in held if st.alive and st.phase == "hold"]

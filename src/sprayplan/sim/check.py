@@ -16,8 +16,9 @@ Guarantees checked:
   history ends in the air failed at that moment;
 - a leg from a node starts at that node's point and at the node the previous segment
   ended at;
-- a hold (live logs: stopped in the air for a new mission) stays where it is; the leg after
-  it, from rest at that point, takes the straight flight time from there;
+- a hold (live logs: stopped in the air for a new mission) stays where it is; the leg cut
+  by that stop ended no further from either end of its leg than the whole leg takes; the
+  leg after the hold, from rest at that point, takes the straight flight time from there;
 - an RTL (the vehicle's return from rest at a point in the air, a spray point's or not, in
   live logs) ends at the base and takes the RTL time from that point (``fleet_view.rtl_time``);
 - a leg cut in the air has flown what its duration allows (the paper's straight legs), or
@@ -264,6 +265,17 @@ def _check_leg(h: History, k: int, i: int, fp: np.ndarray, tol: float, out: list
     if nxt is not None and nxt.kind == "fly" and nxt.leg_from is not None:
         return  # the next segment checks where this one stopped on their common leg
     straight = float(d.travel_time(s.p0, s.p1))
+    after = segs[i + 2] if nxt is not None and nxt.kind == "hold" and i + 2 < len(segs) else None
+    if after is not None and after.kind == "fly" and after.node1 is not None \
+            and s.node0 is not None:
+        # stopped for a hold: it braked on its leg, so it is no further from either end
+        # than the whole leg takes (its deceleration adds to the distance its time gives)
+        whole = float(mission.leg_time(k, s.node0, after.node1))
+        back = float(d.travel_time(s.p1, fp[after.node1]))
+        if straight > whole + tol * max(1.0, whole) or back > whole + tol * max(1.0, whole):
+            out.append(f"{where}: stopped at {_pt(s.p1)}, off its leg from node {s.node0} to "
+                       f"{after.node1}")
+        return
     if mission.heights is None and mission.motion == "paper":
         if not _close(straight, dur, tol):
             out.append(f"{where}: a leg cut in the air after {dur:.3f} s has flown "

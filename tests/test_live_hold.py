@@ -1,0 +1,79 @@
+"""Re-plans in flight by hold, upload, resume (the default): no mission ever reaches a
+vehicle flying in AUTO, against the emulator over UDP on 127.0.0.1."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from sprayplan import validate
+from sprayplan.fleet import Drone
+from sprayplan.io import read_mission
+from sprayplan.live import Faults
+from sprayplan.live.emulator import COPTER_MODES
+from sprayplan.options import MissionOptions
+from sprayplan.plan import Plan
+
+from .geo_data import BASE_L93, l93_csv, survey
+from .test_live import COLUMNS, _assert_every_tree_once, _fly
+
+DRONE = Drone(speed=5.0, endurance=250.0, reserve=30.0, swap_time=20.0, motion="vehicle")
+AUTO, BRAKE, RTL = COPTER_MODES["AUTO"], COPTER_MODES["BRAKE"], COPTER_MODES["RTL"]
+
+
+@pytest.fixture(scope="module")
+def plan(tmp_path_factory: pytest.TempPathFactory) -> Plan:
+    f = tmp_path_factory.mktemp("hold") / "trees.csv"
+    f.write_text(l93_csv(survey(12, seed=7, spacing=4.0)))
+    m = read_mission(f, MissionOptions(crs="EPSG:2154", columns=COLUMNS, base=BASE_L93,
+                                       fleet=[DRONE] * 3, spray_time=2.0))
+    ids = [int(x) for x in np.argsort(np.arctan2(m.targets[:, 1], m.targets[:, 0]))]
+    return validate(Plan.from_sorties(m, [[ids[0:4]], [ids[4:8]], [ids[8:12]]]))
+
+
+def test_a_replan_during_a_leg_holds_uploads_and_resumes(plan: Plan) -> None:
+    """Drone 2 crashes mid-sortie: the others are stopped (BRAKE), get their new missions
+    while they hold, then resume (AUTO). The emulators refuse any upload in AUTO in the air
+    (none came), and the log, with its hold segments, passes the history checker."""
+    strict = [Faults(strict_uploads=True), Faults(strict_uploads=True, crash_at=45.0),
+              Faults(strict_uploads=True)]
+    mc, vs, h = _fly(plan, strict)
+    assert all(not v.auto_uploads for v in vs)
+    airborne = [u for v in vs for u in v.uploads if u[1]]
+    assert airborne, "no mission went up in the air"
+    for v in vs:  # each upload in the air came between a BRAKE and the next AUTO
+        for t, air, _, _ in v.uploads:
+            if air:
+                before = [mode for tm, mode in v.modes if tm <= t]
+                assert before and before[-1] == BRAKE, (v.drone, t, v.modes)
+    holds = [s for segs in h.segments for s in segs if s.kind == "hold"]  # type: ignore[attr-defined]
+    assert holds and all(s.t1 >= s.t0 for s in holds)
+    assert any(e["type"] == "resume" for e in mc.log)
+    _assert_every_tree_once(plan, mc, vs, h)
+
+
+def test_a_refused_upload_while_holding_never_resumes(plan: Plan) -> None:
+    """Drone 1's upload is refused while it holds (the operator took drone 3 out): it is
+    never resumed on an unverified mission but sent home (RTL) from where it holds, and
+    drone 2 sprays the rest."""
+    mc, vs, h = _fly(plan, [Faults(refuse_in_air=99), Faults(), Faults()],
+                     operator=[(50.0, "fail 3")])
+    v = vs[0]
+    assert v.holds, "drone 1 was never stopped"
+    after = [mode for t, mode in v.modes if t >= v.holds[0][0]]
+    assert after[0] == BRAKE and AUTO not in after and RTL in after, v.modes
+    assert 0 in mc.failed
+    assert any("while it held" in e["message"] for e in mc.log)
+    rep_sprays = {x for x, _, t1 in v.sprays if t1 > v.holds[0][0]}
+    assert not rep_sprays  # nothing sprayed on the way home
+    _assert_every_tree_once(plan, mc, vs, h)
+
+
+def test_two_failures_with_holds_spray_every_tree_once(plan: Plan) -> None:
+    """A crash and a battery drop: every tree sprayed exactly once, no upload in AUTO."""
+    mc, vs, h = _fly(plan, [Faults(strict_uploads=True, battery_drop=(40.0, 25.0)),
+                            Faults(strict_uploads=True, crash_at=60.0),
+                            Faults(strict_uploads=True)])
+    assert all(not v.auto_uploads for v in vs)
+    assert len(mc.replans) >= 2
+    _assert_every_tree_once(plan, mc, vs, h)
