@@ -8,9 +8,12 @@ campaign.
 2. Campaign: random scenarios of one or two faults (crash, lost link, battery drop,
    refused upload, operator "fail") on a smaller field, sped up; per scenario the emulator's
    physical truth is compared: trees never sprayed (and not reported unserved), trees
-   sprayed twice, landings below the reserve (by the emulator's own battery; "unavoidable"
-   when even an RTL at the moment of the battery drop lands below it), and the flight log
-   through the simulator's history checker.
+   sprayed twice, landings below the reserve (by the emulator's own battery), split into
+   battery failures (the drop left less than an RTL from where the vehicle was at that
+   moment needs to land with the reserve: nothing the ground station decides can avoid
+   them) and avoidable ones (the target: 0), uploads that reached a vehicle flying in AUTO,
+   and the flight log through the simulator's history checker. The plans are
+   iteration-bounded, so ``--only`` replays a scenario with the same plan and faults.
 
     python benchmarks/live.py --scenarios 200 [--scale 30] [--trees 12] [--seed 0] [--jobs 2]
         [--only 42,45]  (those scenarios alone, same draws; --latency-runs 0 skips part 1)
@@ -43,8 +46,12 @@ from sprayplan.mission import Mission
 from sprayplan.options import MissionOptions
 from sprayplan.plan import Plan
 from sprayplan.sim.check import check_history
+from sprayplan.stop import MaxIterations
 
 ORIGIN = (46.2791, 6.5640, 1000.0)
+# the plans flown are iteration-bounded (not timed), so a scenario replays with its plan
+CAMPAIGN_ITERATIONS = 2000
+LATENCY_ITERATIONS = 3000
 # the demo's trees stand about 2 m apart: crowns of 0.6 m radius, kept 0.5 m clear
 EXPORT = ExportOptions(crown_radius=0.6, crown_margin=0.5)
 
@@ -112,15 +119,17 @@ LATENCY_RUNS = [  # (faults per drone, operator commands): each forces re-plans 
 
 def latency(scale: float, runs: int) -> None:
     m = geo_demo(163, 4, 600.0)
-    plan = solve(m, method="memetic", time_limit=5.0, seed=0).plan
+    plan = solve(m, method="memetic", stop=MaxIterations(LATENCY_ITERATIONS), seed=0).plan
     per = [len(r.sorties) for r in plan.routes]
     print(f"latency: n={m.n}, m={m.m}, sorties per drone {per}, planned makespan "
           f"{plan.makespan:.0f} s, emulator x{scale:g}, in-flight re-plan budget "
-          f"{FlyOptions().budget:g} s")
+          f"{FlyOptions().budget:g} s, upload {FlyOptions().upload}")
     print("| run | faults | re-plan | t (s) | trees left | drones | uploads | "
-          "decision + uploads (s) |")
+          "decision + hold + uploads + resume (s) |")
     print("|---|---|---|---|---|---|---|---|")
     lat: list[float] = []
+    rtts: list[float] = []
+    holds: list[float] = []
     for j, (faults, ops) in enumerate(LATENCY_RUNS[:runs]):
         mc, recs, h = fly(plan, faults, scale, ops)
         rep = check_history(h, tol=1e-3)  # type: ignore[arg-type]
@@ -132,12 +141,19 @@ def latency(scale: float, runs: int) -> None:
             print(f"| {j + 1} | {name} | {i + 1} | {r.t:.1f} | {r.remaining} | {len(r.plans)} "
                   f"| {uploads.get(round(r.t, 6), 0)} | {r.latency:.3f} |")
         lat += [r.latency for r in mc.replans]
+        rtts += mc.mode_rtts
+        holds += mc._holds
         print(f"run {j + 1}: sprayed {len(mc.sprays)}/{m.n}, physically twice "
               f"{sum(1 for c in phys.values() if c > 1)}, never {m.n - len(phys)}, "
-              f"checker ok {rep.ok}", flush=True)
+              f"checker ok {rep.ok}, uploads in AUTO {sum(len(r.auto_uploads) for r in recs)}",
+              flush=True)
     if lat:
         print(f"latency over {len(lat)} re-plans: p50 {np.median(lat):.3f} s, max "
               f"{max(lat):.3f} s, over 1 s: {sum(1 for x in lat if x > 1.0)}")
+    if rtts:
+        print(f"BRAKE sent to acknowledged (wall): {len(rtts)} stops, p50 "
+              f"{np.median(rtts) * 1000:.1f} ms, max {max(rtts) * 1000:.1f} ms; holds (vehicle "
+              f"time, stop to AUTO): p50 {np.median(holds):.2f} s, max {max(holds):.2f} s")
 
 
 def describe(faults: list[Faults], ops: list[tuple[float, str]]) -> str:
@@ -179,8 +195,10 @@ def scenario(rng: np.random.Generator, m: int, horizon: float
 
 
 def _unavoidable(r: object, reserve: float) -> bool:
-    """True when the vehicle's first landing after its battery drop is below the reserve
-    and even an RTL at the very moment of the drop would have landed below it."""
+    """A battery failure: the vehicle's first landing after its battery drop is below the
+    reserve, and the drop itself left less than an RTL from where the vehicle was at that
+    moment needs to land with the reserve (no decision of the ground station, even one
+    taken at the very instant of the drop, could have kept the landing above it)."""
     drop = r.after_drop  # type: ignore[attr-defined]
     if drop is None:
         return False
@@ -205,30 +223,42 @@ def _one(job: tuple[int, list[Faults], list[tuple[float, str]]]) -> dict[str, ob
             "breaches": sum(1 for r in recs for _, left in r.landings
                             if left < m.drones[r.drone].reserve),
             "unavoidable": sum(1 for r in recs if _unavoidable(r, m.drones[r.drone].reserve)),
+            "auto_uploads": sum(len(r.auto_uploads) for r in recs),
             "check": "ok" if rep.ok else rep.violations[0][:60], "why": rep.violations, "ok": rep.ok,
             "latencies": list(mc.latencies)}
 
 
-def campaign(n_scen: int, trees: int, scale: float, seed: int, jobs: int,
-             only: set[int] | None = None) -> None:
+def campaign_setup(n_scen: int, trees: int, seed: int, only: set[int] | None = None
+                   ) -> tuple[Plan, list[tuple[int, list[Faults], list[tuple[float, str]]]],
+                              list[str]]:
+    """The campaign's plan (iteration-bounded: the same every time) and its scenarios
+    (``only``: those alone, drawn all the same, so scenario i stays scenario i)."""
     m = geo_demo(trees, 3, 250.0)
-    plan = solve(m, method="memetic", time_limit=2.0, seed=0).plan
+    plan = solve(m, method="memetic", stop=MaxIterations(CAMPAIGN_ITERATIONS), seed=0).plan
     rng = np.random.default_rng(seed)
     todo, names = [], []
     for i in range(n_scen):
         faults, ops, name = scenario(rng, m.m, plan.makespan)
-        if only is None or i + 1 in only:  # drawn all the same: scenario i stays scenario i
+        if only is None or i + 1 in only:
             todo.append((i, faults, ops))
             names.append(name)
+    return plan, todo, names
+
+
+def campaign(n_scen: int, trees: int, scale: float, seed: int, jobs: int,
+             only: set[int] | None = None) -> None:
+    plan, todo, names = campaign_setup(n_scen, trees, seed, only)
+    m = plan.mission
     _CAMPAIGN.update(plan=plan, scale=scale)
     totals: Counter[str] = Counter()
     lat: list[float] = []
     t0 = time.perf_counter()
     print(f"campaign: {len(todo)} of {n_scen} scenarios, n={m.n}, m={m.m}, emulator x{scale:g}, seed {seed}, "
           f"{jobs} process(es)")
-    print("| # | faults | sprayed | unserved | never | twice | reserve breaches (unavoidable) "
-          "| check |")
-    print("|---|---|---|---|---|---|---|---|")
+    print(f"plan: {[list(r.sorties) for r in plan.routes]}, makespan {plan.makespan:.3f} s")
+    print("| # | faults | sprayed | unserved | never | twice | reserve breaches | "
+          "battery failures | avoidable | check |")
+    print("|---|---|---|---|---|---|---|---|---|---|")
     if jobs > 1:
         pool = ProcessPoolExecutor(jobs, mp_context=mp.get_context("fork"))
         results = pool.map(_one, todo)
@@ -236,13 +266,15 @@ def campaign(n_scen: int, trees: int, scale: float, seed: int, jobs: int,
         pool, results = None, map(_one, todo)
     try:
         for (i, _, _), name, r in zip(todo, names, results, strict=True):
-            for key in ("never", "twice", "breaches", "unavoidable", "unserved"):
+            for key in ("never", "twice", "breaches", "unavoidable", "unserved",
+                        "auto_uploads"):
                 totals[key] += int(r[key])  # type: ignore[call-overload]
             totals["check_failed"] += 0 if r["ok"] else 1
             lat += r["latencies"]  # type: ignore[arg-type]
+            avoid = int(r["breaches"]) - int(r["unavoidable"])  # type: ignore[call-overload]
             print(f"| {i + 1} | {name} | {r['sprayed']} | {r['unserved']} | {r['never']} | "
-                  f"{r['twice']} | {r['breaches']} ({r['unavoidable']}) | {r['check']} |",
-                  flush=True)
+                  f"{r['twice']} | {r['breaches']} | {r['unavoidable']} | {avoid} | "
+                  f"{r['check']} |", flush=True)
             if only is not None and not r["ok"]:
                 for v in r["why"]:  # type: ignore[attr-defined]
                     print(f"  check: {v}")
@@ -251,11 +283,13 @@ def campaign(n_scen: int, trees: int, scale: float, seed: int, jobs: int,
             pool.shutdown()
     wall = time.perf_counter() - t0
     print(f"totals over {len(todo)} scenarios: trees lost (never sprayed, not reported) "
-          f"{totals['never']}, sprayed twice {totals['twice']}, reserve breaches "
-          f"{totals['breaches']} (unavoidable: even an RTL at the battery drop lands below "
-          f"the reserve: {totals['unavoidable']}), unserved (reported) {totals['unserved']}, checker failures "
-          f"{totals['check_failed']}; re-plans {len(lat)}, decision + uploads p50 "
-          f"{np.median(lat) if lat else 0:.3f} s, max {max(lat, default=0):.3f} s; "
+          f"{totals['never']}, sprayed twice {totals['twice']}, landings below the reserve "
+          f"{totals['breaches']}: battery failures (the drop left less than an RTL from that "
+          f"point needs to land with the reserve) {totals['unavoidable']}, avoidable "
+          f"{totals['breaches'] - totals['unavoidable']}; unserved (reported) "
+          f"{totals['unserved']}, checker failures {totals['check_failed']}, uploads in AUTO "
+          f"{totals['auto_uploads']}; re-plans {len(lat)}, decision + hold + uploads + resume "
+          f"p50 {np.median(lat) if lat else 0:.3f} s, max {max(lat, default=0):.3f} s; "
           f"wall {wall:.0f} s")
 
 

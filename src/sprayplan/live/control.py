@@ -917,7 +917,9 @@ class MissionControl:
             if others:
                 silent = min(silent, max(others) - st.link.vehicle_time())
             if silent > self.opt.link_timeout:
-                self.fail(st.k, f"link silent for {silent:.1f} s")
+                self._drain(st)  # what it reported before it went silent counts
+                if st.alive:
+                    self.fail(st.k, f"link silent for {silent:.1f} s")
 
     def _done(self) -> bool:
         alive = [s for s in self.drones if s.alive]

@@ -266,16 +266,18 @@ def _check_leg(h: History, k: int, i: int, fp: np.ndarray, tol: float, out: list
         return  # the next segment checks where this one stopped on their common leg
     straight = float(d.travel_time(s.p0, s.p1))
     after = segs[i + 2] if nxt is not None and nxt.kind == "hold" and i + 2 < len(segs) else None
-    if after is not None and after.kind == "fly" and after.node1 is not None \
-            and s.node0 is not None:
+    if after is not None and after.kind == "fly" and after.node1 is not None and not after.rtl:
         # stopped for a hold: it braked on its leg, so it is no further from either end
         # than the whole leg takes (its deceleration adds to the distance its time gives)
-        whole = float(mission.leg_time(k, s.node0, after.node1))
+        whole = float(mission.leg_time(k, s.node0, after.node1)) if s.node0 is not None \
+            else float(d.travel_time(s.p0, fp[after.node1]))
         back = float(d.travel_time(s.p1, fp[after.node1]))
         if straight > whole + tol * max(1.0, whole) or back > whole + tol * max(1.0, whole):
             out.append(f"{where}: stopped at {_pt(s.p1)}, off its leg from node {s.node0} to "
                        f"{after.node1}")
         return
+    if nxt is not None and nxt.kind == "hold":
+        return  # stopped, then sent home from there: the RTL is timed from that point
     if mission.heights is None and mission.motion == "paper":
         if not _close(straight, dur, tol):
             out.append(f"{where}: a leg cut in the air after {dur:.3f} s has flown "
