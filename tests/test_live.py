@@ -275,7 +275,7 @@ def test_a_replanned_mission_failing_the_clearance_check_is_never_uploaded(
     them fails it (for a drone in the air the crowns are taken as 50 m wide, which no leg
     clears), so none is uploaded in the air; the drones finish their sorties as uploaded and
     what they leave is flown from the base."""
-    from sprayplan.live import control
+    from sprayplan.live import control, holdup
 
     real = control.base_sortie
 
@@ -287,6 +287,7 @@ def test_a_replanned_mission_failing_the_clearance_check_is_never_uploaded(
 
     mc_box: list[MissionControl] = []
     monkeypatch.setattr(control, "base_sortie", strict)
+    monkeypatch.setattr(holdup, "base_sortie", strict)
     real_init = MissionControl.__init__
 
     def init(self: MissionControl, *a: object, **k: object) -> None:

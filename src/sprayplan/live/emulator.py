@@ -186,7 +186,7 @@ class EmulatedVehicle:
 
     def send_position(self, t: float) -> None:
         lla = self.geo.to_geodetic(self.pos)
-        v = np.round(self._velocity() * 100.0)  # cm/s, north, east, down
+        v = np.clip(np.round(self._velocity() * 100.0), -32767, 32767)  # cm/s (int16)
         self._send("global_position_int_send", self._ms(t), round(float(lla[0] * 1e7)),
                    round(float(lla[1] * 1e7)), round(float(lla[2] * 1000)),
                    round(float((lla[2] - self.geo.alt) * 1000)), int(v[1]), int(v[0]),
@@ -464,6 +464,8 @@ class EmulatedVehicle:
         a waypoint hold or at rest it holds where it is."""
         self._advance_to(t)
         lg = self.leg
+        if not self.landed:
+            self.holds.append((t, mode))
         if lg is None or self.landed:
             self._stop(t)
             self.mode = mode
@@ -476,7 +478,6 @@ class EmulatedVehicle:
         a = self._decel()
         left = float(np.linalg.norm(lg.p[i] - self.pos))
         dist = min(v * v / (2.0 * a), max(0.0, left - BRAKE_SHORT))
-        self.holds.append((t, mode))
         self.leg = None
         self.mode = mode
         if v <= 0.0 or dist <= 0.0 or length <= 0.0:
