@@ -25,7 +25,7 @@ def test_a_campaign_scenario_replays_with_the_same_plan_and_faults() -> None:
     assert [r.sorties for r in plan1.routes] == [r.sorties for r in plan2.routes]
     assert plan1.makespan == plan2.makespan
     assert len(todo1) == 6 and [i for i, _, _ in todo2] == [3]
-    i, faults, ops = todo2[0]
+    _, faults, ops = todo2[0]
     assert names2 == [names1[3]]
     assert b.describe(faults, ops) == b.describe(todo1[3][1], todo1[3][2])
     assert faults == todo1[3][1] and ops == todo1[3][2]

@@ -409,8 +409,6 @@ class MissionControl:
             return
         have, _ = self._battery(st, t)
         need = self._remaining_need(st, t) + fv.reserve(d)
-        if self.opt.upload == "hold":  # any re-plan holds it in the air meanwhile
-            need += hold_allowance(self)
         if have >= need or st.k in self._low:
             return
         why = (f"battery {pct}% ({have:.0f} s) is below the {need:.0f} s the rest of its "
@@ -507,12 +505,11 @@ class MissionControl:
         return self._upload_all([(st, up)], t)[0]
 
     def _upload_all(self, jobs: list[tuple[_Drone, Upload]], t: float, *,
-                    retries: int | None = None, timeout: float | None = None,
-                    vehicle_timeout: float | None = None) -> list[bool]:
+                    retries: int | None = None, timeout: float | None = None) -> list[bool]:
         """Upload and verify each drone's mission, all vehicles at once, up to ``retries``
         attempts each (default the options'), each protocol step waiting up to ``timeout``
-        wall seconds (default the link's); True where the vehicle holds exactly that
-        mission."""
+        seconds of the vehicle's time (default the link's); True where the vehicle holds
+        exactly that mission."""
         ok = [False] * len(jobs)
         todo = list(range(len(jobs)))
         tries = self.opt.retries if retries is None else retries
@@ -522,7 +519,7 @@ class MissionControl:
             for j in todo:
                 jobs[j][0].uploads += 1
             errors = upload_verified_all([(jobs[j][0].link, jobs[j][1].items) for j in todo],
-                                         timeout=timeout, vehicle_timeout=vehicle_timeout)
+                                         timeout=timeout)
             left = []
             for j, e in zip(todo, errors, strict=True):
                 st, up = jobs[j]
@@ -766,7 +763,7 @@ class MissionControl:
         # in flight one attempt, each step at most twice the commit time: beyond it the
         # take-over point is gone, and a vehicle that slow is treated as lost
         verified_all = self._upload_all([(st, up) for st, up, _, _ in jobs], t, retries=1,
-                                        timeout=2.0 * COMMIT_WALL)
+                                        timeout=2.0 * COMMIT_WALL * self.clock.scale)
         for (st, up, old, end), verified in zip(jobs, verified_all, strict=True):
             if not verified:
                 # what it did on the items both missions share counts (a spray missed here

@@ -69,7 +69,7 @@ def stop_all(mc: MissionControl, drones: list[_Drone]) -> list[_Drone]:
     mode_at: dict[int, float] = {}  # drone -> vehicle time its BRAKE was acknowledged
     t_start = {st.k: st.link.vehicle_time() for st in drones}
     held: list[_Drone] = []
-    wall0 = time.perf_counter()
+    c0 = mc.clock.now()
     mc._draining = True  # no battery decisions while it stops: the re-plan takes them
     try:
         while waiting:
@@ -118,13 +118,15 @@ def stop_all(mc: MissionControl, drones: list[_Drone]) -> list[_Drone]:
                     waiting.pop(st.k, None)
                     continue
                 late_v = st.link.vehicle_time() - t_start[st.k] > HOLD_VEHICLE_TIMEOUT
-                if st.k in waiting and (late_v or time.perf_counter() - wall0 > st.link.timeout):
+                silent = mc.clock.now() - c0 > HOLD_VEHICLE_TIMEOUT  # by the clock: no reports
+                if st.k in waiting and (late_v or silent):
                     waiting.pop(st.k, None)
                     if late_v:
                         mc._home(st, st.link.vehicle_time(), "no stop (BRAKE) within "
                                  f"{HOLD_VEHICLE_TIMEOUT:g} s")
                     else:
-                        mc.fail(st.k, f"silent for {st.link.timeout:g} s while it was to stop")
+                        mc.fail(st.k, f"silent for {HOLD_VEHICLE_TIMEOUT:g} s while it was to "
+                                "stop")
     finally:
         mc._draining = False
     return [st for st in held if st.alive and st.phase == "hold"]
@@ -277,7 +279,7 @@ def replan_hold(mc: MissionControl, why: str, forced: set[int], wall0: float) ->
             resume.append((st, old))
         else:
             uploads.append((st, up))
-    verified = mc._upload_all(uploads, t, retries=1, vehicle_timeout=HOLD_VEHICLE_TIMEOUT)
+    verified = mc._upload_all(uploads, t, retries=1, timeout=HOLD_VEHICLE_TIMEOUT)
     for (st, up), good in zip(uploads, verified, strict=True):
         if good:
             resume.append((st, up))

@@ -83,7 +83,7 @@ class Link:
         self.drone = drone
         self.address = address
         self.clock = clock
-        self.timeout = timeout  # wall seconds per protocol step
+        self.timeout = timeout  # seconds of the vehicle's time (the clock's) per protocol step
         try:
             self.conn = mavutil.mavlink_connection(address, source_system=GCS_SYSID,
                                                    source_component=190, autoreconnect=True)
@@ -182,10 +182,12 @@ class Link:
               on: Callable[[Any], None] | None = None,
               resend: Callable[[], None] | None = None, every: float = 0.5) -> Any:
         """Pump until a message satisfies ``pred``; ``resend`` repeats the request every
-        ``every`` wall seconds (a datagram may be lost)."""
-        deadline = time.monotonic() + self.timeout
+        ``every`` wall seconds (a datagram may be lost). The timeout is in the vehicle's
+        time (the clock's), and checked only after every message waiting was read: a
+        loaded ground station does not miss a reply that came in time."""
+        deadline = self.clock.now() + self.timeout
         again = time.monotonic() + every
-        while time.monotonic() < deadline:
+        while True:
             for t, msg in self.pump(wait=0.005):
                 if on is not None:
                     on(msg)
@@ -194,6 +196,8 @@ class Link:
                     return msg
             for o in self.others:
                 o.pump()
+            if self.clock.now() > deadline:
+                break
             if resend is not None and time.monotonic() > again:
                 resend()
                 again = time.monotonic() + every
@@ -260,12 +264,9 @@ class _Transfer:
     the final MISSION_ACK and the comparison. Lost datagrams are resent every ``every`` s."""
 
     def __init__(self, link: Link, items: Sequence[dict[str, Any]], every: float,
-                 window: int, timeout: float | None = None,
-                 vehicle_timeout: float | None = None) -> None:
+                 window: int, timeout: float | None = None) -> None:
         self.link, self.items, self.every, self.window = link, items, every, max(1, window)
         self.timeout = link.timeout if timeout is None else timeout
-        self.vtimeout = vehicle_timeout
-        self.v_deadline = link.vehicle_time() + (vehicle_timeout or 0.0)
         self.state = "upload"
         self.sent = -1  # the last item sent (upload), or requested (read-back)
         self.got: dict[int, Any] = {}  # items read back, by seq
@@ -273,7 +274,7 @@ class _Transfer:
         self.back: list[Any] = []
         self.count = 0
         self.error: LinkError | None = None
-        self.step_deadline = time.monotonic() + self.timeout
+        self.step_deadline = link.clock.now() + self.timeout
         self.again = time.monotonic() + every
         link.pump()
         link.conn.mav.mission_count_send(link.target, 1, len(items))
@@ -286,8 +287,7 @@ class _Transfer:
         self.state, self.error = "failed", LinkError(f"drone {self.link.drone + 1}: {why}")
 
     def _progress(self) -> None:
-        self.step_deadline = time.monotonic() + self.timeout
-        self.v_deadline = self.link.vehicle_time() + (self.vtimeout or 0.0)
+        self.step_deadline = self.link.clock.now() + self.timeout
         self.again = time.monotonic() + self.every
 
     def _request_window(self, again: bool = False) -> None:
@@ -356,14 +356,11 @@ class _Transfer:
         self.state = "ok"
 
     def tick(self, now: float) -> None:
-        late = self.vtimeout is not None and self.link.vehicle_time() > self.v_deadline
-        if now > self.step_deadline or late:
+        if self.link.clock.now() > self.step_deadline:
             missing = min(set(range(self.count)) - set(self.got), default=0)
             what = {"upload": "MISSION_REQUEST / MISSION_ACK", "list": "MISSION_COUNT",
                     "items": f"MISSION_ITEM_INT {missing}"}[self.state]
-            limit = f"{self.vtimeout:g} s of the vehicle's time" if late \
-                else f"{self.timeout:g} s"
-            self._fail(f"no {what} within {limit}")
+            self._fail(f"no {what} within {self.timeout:g} s")
             return
         if now < self.again:
             return
@@ -382,17 +379,16 @@ class _Transfer:
 
 def upload_verified_all(jobs: Sequence[tuple[Link, Sequence[dict[str, Any]]]],
                         every: float = 0.5, window: int = READ_WINDOW,
-                        timeout: float | None = None,
-                        vehicle_timeout: float | None = None) -> list[LinkError | None]:
+                        timeout: float | None = None) -> list[LinkError | None]:
     """Upload each (link, items) and read it back, all vehicles at once; for each, None when
     its mission was accepted and read back identical, else the LinkError. ``window``: item
     requests of the read-back in flight at once (1: strictly one after another).
-    ``timeout``: wall seconds each step may wait (default: each link's);
-    ``vehicle_timeout``: also at most this many seconds of the vehicle's own clock (its
-    reports' time stamps), so that a loaded ground station does not wait longer in the
-    vehicle's time. Every message read meanwhile is queued in its link's ``events``, in
-    order."""
-    tr = [_Transfer(link, items, every, window, timeout, vehicle_timeout) for link, items in jobs]
+    ``timeout``: seconds of the vehicle's time (the links' clock) each step may wait
+    (default: each link's), checked only after the messages waiting were read, so that a
+    loaded ground station neither waits longer in the vehicle's time nor misses a reply
+    that came in time. Every message read meanwhile is queued in its link's ``events``,
+    in order."""
+    tr = [_Transfer(link, items, every, window, timeout) for link, items in jobs]
     by_link = {id(x.link): x for x in tr}
     links = {id(x.link): x.link for x in tr}
     for lk in list(links.values()):
@@ -426,26 +422,23 @@ def command_all(jobs: Sequence[tuple[Link, int, Sequence[float]]], every: float 
                 timeout: float | None = None) -> list[int | None]:
     """Send each (link, command, params) at once and wait for every COMMAND_ACK (resent every
     ``every`` wall seconds); for each the MAV_RESULT, None when none came within ``timeout``
-    (default each link's). Each link's ``reply_time`` is left at its acknowledgement's
-    vehicle time when there is one; every message read meanwhile is queued in ``events``."""
+    seconds of the vehicle's time (default each link's). Each link's ``reply_time`` is left
+    at its acknowledgement's vehicle time when there is one; every message read meanwhile
+    is queued in ``events``."""
     out: list[int | None] = [None] * len(jobs)
     when: list[float] = [0.0] * len(jobs)
     tries = [0] * len(jobs)
     for lk, c, p in jobs:
         lk.pump()
         lk.send_command(c, *p)
-    start = time.monotonic()
-    again = start + every
+    start = jobs[0][0].clock.now() if jobs else 0.0
+    again = time.monotonic() + every
     links = {id(lk): lk for lk, _, _ in jobs}
     for lk, _, _ in jobs:
         links.update({id(o): o for o in lk.others})
     fds = [fd for fd in (getattr(lk.conn, "fd", None) for lk in links.values())
            if isinstance(fd, int) and fd >= 0]
     while any(r is None for r in out):
-        now = time.monotonic()
-        if any(now - start > (lk.timeout if timeout is None else timeout)
-               for (lk, _, _), r in zip(jobs, out, strict=True) if r is None):
-            break
         if fds:
             try:
                 select.select(fds, [], [], 0.003)
@@ -459,6 +452,10 @@ def command_all(jobs: Sequence[tuple[Link, int, Sequence[float]]], every: float 
                     if lj is lk and out[j] is None and int(msg.command) == c:
                         out[j], when[j] = int(msg.result), t
                         break
+        now = jobs[0][0].clock.now()
+        if any(now - start > (lk.timeout if timeout is None else timeout)
+               for (lk, _, _), r in zip(jobs, out, strict=True) if r is None):
+            break
         if time.monotonic() > again:
             again = time.monotonic() + every
             for j, (lk, c, p) in enumerate(jobs):

@@ -278,6 +278,8 @@ def _check_leg(h: History, k: int, i: int, fp: np.ndarray, tol: float, out: list
         return
     if nxt is not None and nxt.kind == "hold":
         return  # stopped, then sent home from there: the RTL is timed from that point
+    if i > 0 and segs[i - 1].kind == "hold":
+        return  # a leg from rest after a hold flies its leg's corners: cut, only timed whole
     if mission.heights is None and mission.motion == "paper":
         if not _close(straight, dur, tol):
             out.append(f"{where}: a leg cut in the air after {dur:.3f} s has flown "
