@@ -394,7 +394,8 @@ class EmulatedVehicle:
         self.hold = None
         self.braking = None
         if not self.landed:
-            self.from_point = True
+            # stopped at a node (a waypoint hold cut there): the next leg is that node's
+            self.from_point = self._node(self.pos) is None
             # hold exactly the point it reports, so the ground station's record is exact
             lla = self.geo.to_geodetic(self.pos)
             q = (round(lla[0] * 1e7) / 1e7, round(lla[1] * 1e7) / 1e7,

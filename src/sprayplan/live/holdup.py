@@ -154,8 +154,11 @@ def resume_all(mc: MissionControl, jobs: list[tuple[_Drone, Upload]]) -> None:
             mc._home(st, st.link.vehicle_time(), "refused AUTO")
             continue
         t = st.link.reply_time
-        mc._drain(st, until=t)
+        # what it sent before the acknowledgement's time is of the hold; from that time on
+        # (the item it resumes on may be reported reached at once) of the flight resumed
+        mc._drain(st, until=t - 1e-6)
         if not st.alive or st.phase != "hold":
+            mc.note(t, "resume", st.k, f"drone {st.k + 1} not resumed: it is {st.phase}")
             continue
         t0 = st.leg_t0
         mc._seg(st, "hold", t0, max(t, t0), st.point, st.point, st.node, st.node)
