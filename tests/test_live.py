@@ -97,7 +97,8 @@ def _assert_every_tree_once(plan: Plan, mc: MissionControl, vs: list[VehicleReco
     phys = _physical(vs)
     assert sorted(phys) == list(range(n)) and max(phys.values()) == 1, phys
     assert sorted(mc.sprays) == list(range(n)) and not mc.doubled
-    rep = check_history(h, tol=1e-3)  # type: ignore[arg-type]
+    # times come in whole milliseconds (time_boot_ms): a duration is good to 1 ms each end
+    rep = check_history(h, tol=2e-3)  # type: ignore[arg-type]
     assert rep.ok, rep.violations[:5]
     assert not rep.lost and not rep.doubled
     for v in vs:  # no landing below the reserve, by the emulator's own battery
