@@ -26,10 +26,17 @@ Every event goes out stamped with its exact emulated time: a GLOBAL_POSITION_INT
 ground station can time events by the vehicle's clock even when the emulator runs faster
 than real time (``ScaledClock``).
 
+BRAKE, LOITER and GUIDED stop a vehicle flying a leg: it decelerates along the leg at its
+``WPNAV_ACCEL`` (stopping short of the leg's next corner), reports its velocity falling to
+zero in GLOBAL_POSITION_INT and holds where it came to rest; AUTO resumes from the current
+item (MAV_CMD_DO_SET_MISSION_CURRENT), from rest at that point. Every upload begun while
+it flies in AUTO (a leg or a waypoint hold) is noted in ``auto_uploads`` (refused with
+``Faults.strict_uploads``), every mode change in ``modes``.
+
 Injectable faults (:class:`Faults`): a lost link (the radio goes silent and the vehicle
 returns home, as ArduPilot's GCS failsafe FS_GCS_ENABLE=1 does, sprayer off), a crash
 (disarmed in the air; it stays where it fell), a battery drop, faster drain, and refused
-uploads (MISSION_ACK with MAV_MISSION_DENIED).
+uploads (MISSION_ACK with MAV_MISSION_DENIED; ``refuse_in_air``: only those in the air).
 
 The emulator also keeps the physical truth, ``sprays``: every hold completed at a spray
 point with the sprayer on, so tests can compare it with what the ground station believed,
