@@ -79,11 +79,15 @@ class Link:
     ``udp:127.0.0.1:14550`` listens for a vehicle sending there, ``tcp:HOST:PORT`` connects)."""
 
     def __init__(self, drone: int, address: str, clock: ScaledClock, *,
-                 timeout: float = 5.0) -> None:
+                 timeout: float | None = None) -> None:
         self.drone = drone
         self.address = address
         self.clock = clock
-        self.timeout = timeout  # seconds of the vehicle's time (the clock's) per protocol step
+        # seconds of the vehicle's time (the clock's) per protocol step: by default 5 s of
+        # wall time at the clock's speed, so a sped-up emulator under load is not taken for
+        # a vehicle that stopped answering (a drone declared out while it flies on is worse
+        # than a late answer)
+        self.timeout = 5.0 * clock.scale if timeout is None else timeout
         try:
             self.conn = mavutil.mavlink_connection(address, source_system=GCS_SYSID,
                                                    source_component=190, autoreconnect=True)
