@@ -71,7 +71,7 @@ def test_a_refused_upload_while_holding_never_resumes(plan: Plan) -> None:
 
 def test_two_failures_with_holds_spray_every_tree_once(plan: Plan) -> None:
     """A crash and a battery drop: every tree sprayed exactly once, no upload in AUTO."""
-    mc, vs, h = _fly(plan, [Faults(strict_uploads=True, battery_drop=(40.0, 40.0)),
+    mc, vs, h = _fly(plan, [Faults(strict_uploads=True, battery_drop=(40.0, 30.0)),
                             Faults(strict_uploads=True, crash_at=60.0),
                             Faults(strict_uploads=True)])
     assert all(not v.auto_uploads for v in vs)
