@@ -79,11 +79,15 @@ class Link:
     ``udp:127.0.0.1:14550`` listens for a vehicle sending there, ``tcp:HOST:PORT`` connects)."""
 
     def __init__(self, drone: int, address: str, clock: ScaledClock, *,
-                 timeout: float = 5.0) -> None:
+                 timeout: float | None = None) -> None:
         self.drone = drone
         self.address = address
         self.clock = clock
-        self.timeout = timeout  # wall seconds per protocol step
+        # seconds of the vehicle's time (the clock's) per protocol step: by default 5 s of
+        # wall time at the clock's speed, so a sped-up emulator under load is not taken for
+        # a vehicle that stopped answering (a drone declared out while it flies on is worse
+        # than a late answer)
+        self.timeout = 5.0 * clock.scale if timeout is None else timeout
         try:
             self.conn = mavutil.mavlink_connection(address, source_system=GCS_SYSID,
                                                    source_component=190, autoreconnect=True)
@@ -182,10 +186,12 @@ class Link:
               on: Callable[[Any], None] | None = None,
               resend: Callable[[], None] | None = None, every: float = 0.5) -> Any:
         """Pump until a message satisfies ``pred``; ``resend`` repeats the request every
-        ``every`` wall seconds (a datagram may be lost)."""
-        deadline = time.monotonic() + self.timeout
+        ``every`` wall seconds (a datagram may be lost). The timeout is in the vehicle's
+        time (the clock's), and checked only after every message waiting was read: a
+        loaded ground station does not miss a reply that came in time."""
+        deadline = self.clock.now() + self.timeout
         again = time.monotonic() + every
-        while time.monotonic() < deadline:
+        while True:
             for t, msg in self.pump(wait=0.005):
                 if on is not None:
                     on(msg)
@@ -194,6 +200,8 @@ class Link:
                     return msg
             for o in self.others:
                 o.pump()
+            if self.clock.now() > deadline:
+                break
             if resend is not None and time.monotonic() > again:
                 resend()
                 again = time.monotonic() + every
@@ -226,6 +234,11 @@ class Link:
         ack = self._wait(lambda m: m.get_type() == "COMMAND_ACK" and m.command == command,
                          f"COMMAND_ACK for command {command}", resend=send)
         return int(ack.result)
+
+    def send_command(self, command: int, *params: float, confirmation: int = 0) -> None:
+        """COMMAND_LONG without waiting for its acknowledgement."""
+        p = [float(x) for x in params] + [0.0] * (7 - len(params))
+        self.conn.mav.command_long_send(self.target, 1, command, confirmation, *p)
 
     def set_mode(self, custom_mode: int) -> bool:
         res = self.command(ML.MAV_CMD_DO_SET_MODE, ML.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED,
@@ -265,7 +278,7 @@ class _Transfer:
         self.back: list[Any] = []
         self.count = 0
         self.error: LinkError | None = None
-        self.step_deadline = time.monotonic() + self.timeout
+        self.step_deadline = link.clock.now() + self.timeout
         self.again = time.monotonic() + every
         link.pump()
         link.conn.mav.mission_count_send(link.target, 1, len(items))
@@ -278,7 +291,7 @@ class _Transfer:
         self.state, self.error = "failed", LinkError(f"drone {self.link.drone + 1}: {why}")
 
     def _progress(self) -> None:
-        self.step_deadline = time.monotonic() + self.timeout
+        self.step_deadline = self.link.clock.now() + self.timeout
         self.again = time.monotonic() + self.every
 
     def _request_window(self, again: bool = False) -> None:
@@ -347,7 +360,7 @@ class _Transfer:
         self.state = "ok"
 
     def tick(self, now: float) -> None:
-        if now > self.step_deadline:
+        if self.link.clock.now() > self.step_deadline:
             missing = min(set(range(self.count)) - set(self.got), default=0)
             what = {"upload": "MISSION_REQUEST / MISSION_ACK", "list": "MISSION_COUNT",
                     "items": f"MISSION_ITEM_INT {missing}"}[self.state]
@@ -374,8 +387,11 @@ def upload_verified_all(jobs: Sequence[tuple[Link, Sequence[dict[str, Any]]]],
     """Upload each (link, items) and read it back, all vehicles at once; for each, None when
     its mission was accepted and read back identical, else the LinkError. ``window``: item
     requests of the read-back in flight at once (1: strictly one after another).
-    ``timeout``: wall seconds each step may wait (default: each link's). Every message read
-    meanwhile is queued in its link's ``events``, in order."""
+    ``timeout``: seconds of the vehicle's time (the links' clock) each step may wait
+    (default: each link's), checked only after the messages waiting were read, so that a
+    loaded ground station neither waits longer in the vehicle's time nor misses a reply
+    that came in time. Every message read meanwhile is queued in its link's ``events``,
+    in order."""
     tr = [_Transfer(link, items, every, window, timeout) for link, items in jobs]
     by_link = {id(x.link): x for x in tr}
     links = {id(x.link): x.link for x in tr}
@@ -404,3 +420,53 @@ def upload_verified_all(jobs: Sequence[tuple[Link, Sequence[dict[str, Any]]]],
             if not x.done:
                 x.tick(now)
     return [x.error for x in tr]
+
+
+def command_all(jobs: Sequence[tuple[Link, int, Sequence[float]]], every: float = 0.3,
+                timeout: float | None = None) -> list[int | None]:
+    """Send each (link, command, params) at once and wait for every COMMAND_ACK (resent every
+    ``every`` wall seconds); for each the MAV_RESULT, None when none came within ``timeout``
+    seconds of the vehicle's time (default each link's). Each link's ``reply_time`` is left
+    at its acknowledgement's vehicle time when there is one; every message read meanwhile
+    is queued in ``events``."""
+    out: list[int | None] = [None] * len(jobs)
+    when: list[float] = [0.0] * len(jobs)
+    tries = [0] * len(jobs)
+    for lk, c, p in jobs:
+        lk.pump()
+        lk.send_command(c, *p)
+    start = jobs[0][0].clock.now() if jobs else 0.0
+    again = time.monotonic() + every
+    links = {id(lk): lk for lk, _, _ in jobs}
+    for lk, _, _ in jobs:
+        links.update({id(o): o for o in lk.others})
+    fds = [fd for fd in (getattr(lk.conn, "fd", None) for lk in links.values())
+           if isinstance(fd, int) and fd >= 0]
+    while any(r is None for r in out):
+        if fds:
+            try:
+                select.select(fds, [], [], 0.003)
+            except (OSError, ValueError):
+                time.sleep(0.001)
+        for lk in links.values():
+            for t, msg in lk.pump():
+                if msg.get_type() != "COMMAND_ACK":
+                    continue
+                for j, (lj, c, _) in enumerate(jobs):
+                    if lj is lk and out[j] is None and int(msg.command) == c:
+                        out[j], when[j] = int(msg.result), t
+                        break
+        now = jobs[0][0].clock.now()
+        if any(now - start > (lk.timeout if timeout is None else timeout)
+               for (lk, _, _), r in zip(jobs, out, strict=True) if r is None):
+            break
+        if time.monotonic() > again:
+            again = time.monotonic() + every
+            for j, (lk, c, p) in enumerate(jobs):
+                if out[j] is None:
+                    tries[j] = min(tries[j] + 1, 255)
+                    lk.send_command(c, *p, confirmation=tries[j])
+    for j, (lk, _, _) in enumerate(jobs):
+        if out[j] is not None:
+            lk.reply_time = when[j]
+    return out
