@@ -54,6 +54,7 @@ CAMPAIGN_ITERATIONS = 2000
 LATENCY_ITERATIONS = 3000
 # the demo's trees stand about 2 m apart: crowns of 0.6 m radius, kept 0.5 m clear
 EXPORT = ExportOptions(crown_radius=0.6, crown_margin=0.5)
+UPLOAD = [FlyOptions().upload]  # --upload, set before the (forked) workers start
 
 
 def geo_demo(n: int, drones: int, endurance: float) -> Mission:
@@ -95,8 +96,9 @@ def fly(plan: Plan, faults: list[Faults], scale: float, operator: list[tuple[flo
     ps = ports(m.m)
     emu = EmulatorProcess(m, ps, clock, faults).start()
     mc = MissionControl(plan, {k: f"udp:127.0.0.1:{p}" for k, p in enumerate(ps)},
-                        export=EXPORT, options=FlyOptions(auto=True, link_timeout=max(20.0, scale),
-                                           max_time=20000, seed=seed), clock=clock)
+                        export=EXPORT, options=FlyOptions(auto=True, upload=UPLOAD[0],
+                                           link_timeout=max(20.0, scale), max_time=20000,
+                                           seed=seed), clock=clock)
     timers = [threading.Timer(t / scale, mc.commands.put, args=(c,)) for t, c in operator]
     for tm in timers:
         tm.start()
@@ -123,7 +125,7 @@ def latency(scale: float, runs: int) -> None:
     per = [len(r.sorties) for r in plan.routes]
     print(f"latency: n={m.n}, m={m.m}, sorties per drone {per}, planned makespan "
           f"{plan.makespan:.0f} s, emulator x{scale:g}, in-flight re-plan budget "
-          f"{FlyOptions().budget:g} s, upload {FlyOptions().upload}")
+          f"{FlyOptions().budget:g} s, upload {UPLOAD[0]}")
     print("| run | faults | re-plan | t (s) | trees left | drones | uploads | "
           "decision + hold + uploads + resume (s) |")
     print("|---|---|---|---|---|---|---|---|")
@@ -303,9 +305,12 @@ def main() -> None:
     ap.add_argument("--latency-runs", type=int, default=len(LATENCY_RUNS),
                     help="flights of the latency part (0: skip it)")
     ap.add_argument("--jobs", type=int, default=1, help="campaign flights at once")
+    ap.add_argument("--upload", choices=("splice", "hold"), default=FlyOptions().upload,
+                    help="how new missions reach a flying vehicle (FlyOptions.upload)")
     ap.add_argument("--only", type=lambda v: {int(x) for x in v.split(",") if x},
                     help="fly only these scenarios (1-based, as numbered in the table)")
     a = ap.parse_args()
+    UPLOAD[0] = a.upload
     print(f"machine: {platform.node()} {platform.machine()}, python {sys.version.split()[0]}")
     if a.latency_runs > 0:
         latency(a.latency_scale, a.latency_runs)

@@ -1,4 +1,4 @@
-"""Re-plans in flight by hold, upload, resume (the default): no mission ever reaches a
+"""Re-plans in flight by hold, upload, resume (``upload="hold"``): no mission ever reaches a
 vehicle flying in AUTO, against the emulator over UDP on 127.0.0.1."""
 
 from __future__ import annotations
@@ -37,7 +37,7 @@ def test_a_replan_during_a_leg_holds_uploads_and_resumes(plan: Plan) -> None:
     (none came), and the log, with its hold segments, passes the history checker."""
     strict = [Faults(strict_uploads=True), Faults(strict_uploads=True, crash_at=45.0),
               Faults(strict_uploads=True)]
-    mc, vs, h = _fly(plan, strict)
+    mc, vs, h = _fly(plan, strict, upload="hold")
     assert all(not v.auto_uploads for v in vs)
     airborne = [u for v in vs for u in v.uploads if u[1]]
     assert airborne, "no mission went up in the air"
@@ -57,7 +57,7 @@ def test_a_refused_upload_while_holding_never_resumes(plan: Plan) -> None:
     never resumed on an unverified mission but sent home (RTL) from where it holds, and
     drone 2 sprays the rest."""
     mc, vs, h = _fly(plan, [Faults(refuse_in_air=99), Faults(), Faults()],
-                     operator=[(50.0, "fail 3")])
+                     operator=[(50.0, "fail 3")], upload="hold")
     v = vs[0]
     assert v.holds, "drone 1 was never stopped"
     after = [mode for t, mode in v.modes if t >= v.holds[0][0]]
@@ -73,7 +73,7 @@ def test_two_failures_with_holds_spray_every_tree_once(plan: Plan) -> None:
     """A crash and a battery drop: every tree sprayed exactly once, no upload in AUTO."""
     mc, vs, h = _fly(plan, [Faults(strict_uploads=True, battery_drop=(40.0, 30.0)),
                             Faults(strict_uploads=True, crash_at=60.0),
-                            Faults(strict_uploads=True)])
+                            Faults(strict_uploads=True)], upload="hold")
     assert all(not v.auto_uploads for v in vs)
     assert any(e["type"] in ("battery", "home") and e["drone"] == 0 for e in mc.log)
     assert mc.replans

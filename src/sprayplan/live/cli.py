@@ -74,9 +74,9 @@ def add_parser(sub: Any, number: Any) -> None:
     p.add_argument("--budget", type=number, default=0.1,
                    help="in-flight re-plan budget, s (default 0.1)")
     p.add_argument("--seed", type=int, default=0, help="re-plan seed")
-    p.add_argument("--upload", choices=("hold", "splice"), default="hold",
-                   help="new missions in flight: hold (stop, upload, resume; default) or "
-                        "splice (uploaded while it flies, changing only later items)")
+    p.add_argument("--upload", choices=("splice", "hold"), default="splice",
+                   help="new missions in flight: splice (uploaded while it flies, changing "
+                        "only later items; default) or hold (stop, upload, resume)")
     p.add_argument("--out", default="sprayplan-out/fly", help="output folder")
     e = p.add_argument_group("mission items (as the exporter writes them)")
     e.add_argument("--frame", default="relative", choices=["relative", "amsl"])

@@ -13,17 +13,18 @@ simulator's ``Segment``), and takes decisions, each logged with its reason:
   operator's ``fail k`` → the drone's unsprayed trees go to the others (re-plan);
 - **battery**: a drone whose measured battery is below what the rest of its sortie needs
   under the motion model plus its reserve is sent home (RTL) and the plan is redone;
-- **re-plan** (sim/replan.py, open starts): by default (``upload="hold"``, holdup.py) every
-  drone in the air with a tree ahead is stopped (BRAKE), the trees are re-planned, the new
-  missions uploaded and read back at once, and each drone resumed (current item, AUTO) on
-  the leg it stopped on: a mission goes to a vehicle only while it holds. With
-  ``upload="splice"`` a drone in the air keeps its mission up to a take-over tree whose
-  spray ends at least ``COMMIT_WALL`` wall seconds (at the clock's speed) ahead, or twice
-  the slowest recent upload by the vehicle's clock; its new mission repeats every item up
-  to that tree's sprayer-off item exactly and is uploaded while it flies the items the two
-  missions share; a drone whose vehicle had already gone past them is sent home. Either
-  way the new mission is the exporter's sortie over the trees it keeps and its new ones
-  (clearance-checked). Drones at the base get their new sorties at their next launch.
+- **re-plan** (sim/replan.py, open starts): by default (``upload="splice"``, which measured
+  safer in the 200-scenario campaign) a drone in the air keeps its mission up to a
+  take-over tree whose spray ends at least ``COMMIT_WALL`` wall seconds (at the clock's
+  speed) ahead, or twice the slowest recent upload by the vehicle's clock; its new mission
+  repeats every item up to that tree's sprayer-off item exactly and is uploaded while it
+  flies the items the two missions share; a drone whose vehicle had already gone past them
+  is sent home. With ``upload="hold"`` (holdup.py) every drone in the air with a tree ahead
+  is stopped (BRAKE), the trees are re-planned, the new missions uploaded and read back at
+  once, and each drone resumed (current item, AUTO) on the leg it stopped on: a mission goes
+  to a vehicle only while it holds. Either way the new mission is the exporter's sortie
+  over the trees it keeps and its new ones (clearance-checked). Drones at the base get
+  their new sorties at their next launch.
 
 Ground truth: a tree counts as sprayed when the vehicle reported its hold waypoint reached
 with the sprayer output on (SERVO_OUTPUT_RAW, or the DO_SPRAYER pattern when no servo is
@@ -84,7 +85,7 @@ class FlyOptions:
     landed_alt: float = 1.0
     connect_timeout: float = 10.0
     max_time: float = math.inf  # give up after this long (controller seconds)
-    upload: str = "hold"  # in flight: "hold" (stop, upload, resume) or "splice" (see module doc)
+    upload: str = "splice"  # in flight: "splice" (see module doc) or "hold" (stop, upload, resume)
 
     def __post_init__(self) -> None:
         if self.upload not in ("hold", "splice"):
