@@ -131,13 +131,37 @@ def _ceil(x: float) -> int:
 SCALES = (1.0, 1.25, 1.5, 2.0, 3.0, 5.0)  # speeds v / v1 tried in the decomposition
 
 
+def _smallest_sums(x: np.ndarray, n: int) -> np.ndarray:
+    """(n,): the sum of the s smallest of ``x`` for s = 1..n."""
+    return np.cumsum(np.sort(x))[:n]
+
+
+def _two_least(x: np.ndarray, floor: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Per row, the least and second least of ``x`` (n, k) and ``floor`` (every entry
+    beyond the row is at least ``floor``)."""
+    xs = np.sort(x, axis=1)
+    a = np.minimum(xs[:, 0], floor)
+    second = xs[:, 1] if xs.shape[1] > 1 else np.full(x.shape[0], np.inf)
+    b = np.maximum(np.minimum(second, floor), a)
+    return a, b
+
+
 def sortie_bound(mission: Mission, k: int = 16) -> dict[str, float]:
     """The parts of the bound (see the module doc) for a uniform fleet: ``total_work`` W,
-    ``sorties`` S, ``farthest`` (the hardest single target's sortie) and ``makespan``.
+    ``sorties`` S, ``farthest`` (the hardest single target's sortie), ``makespan``, and
+    its decomposition at the bound's S: ``hold``, ``ends`` (take-off and landing legs
+    beyond their radial part), ``between`` (legs between targets beyond theirs),
+    ``radial`` (the sum over sorties of far (1 / v + 1 / v2)), ``swaps`` and ``scale``
+    (the speed factor of that decomposition).
 
     The decomposition t = h / v + excess holds for any v at least the top horizontal
     speed; a higher v moves time from the radial part into the excess, so the bound is
-    the best over ``SCALES``."""
+    the best over ``SCALES``. The legs between a sortie's q targets are bounded two ways:
+    each target's least leg out (all but the last), or by degrees: the q - 2 inner
+    targets each meet two legs, at least their two least, and the two ends one (the
+    sortie's first and last targets then carry their own take-off / landing excess, the
+    S least of those over all targets for S sorties). W is a function of S; the bound is
+    the least makespan over every S that the battery, the tank and the targets allow."""
     d = mission.drones[0]
     n, m = mission.n, mission.m
     pts = np.asarray(mission.flight_points)
@@ -165,43 +189,66 @@ def sortie_bound(mission: Mission, k: int = 16) -> dict[str, float]:
     # a sortie works at least sum(hold + inter) - max inter + least take-off + least return
     room = None if limit is None else limit - first - float(home.min()) + float(inter.max())
     lim_w = (hold + inter) / room if room is not None and room > 0 else None
-    reach = max([reach_of(w, h0) for w in (tank_w, lim_w) if w is not None],
-                default=float(h0.max()))  # the sum over sorties of `far`, at least
-    need_w = 1
-    # (total over targets, per sortie) pairs; each is a valid bound on the flight work
-    parts: list[tuple[float, float]] = [
-        (float(inter.sum()), first + float(home.min()) - float(inter.max())),
-        (float(out_time.sum()), first)]
+    weights = [w for w in (tank_w, lim_w) if w is not None]
+    s_all = np.arange(1, n + 1, dtype=np.float64)  # every possible number of sorties
+    # per part: (total over targets, [per S: the sortie ends' part], scale index, radial?)
+    parts: list[tuple[float, np.ndarray, int, bool]] = [
+        (float(inter.sum()), s_all * (first + float(home.min()) - float(inter.max())), -1,
+         False),
+        (float(out_time.sum()), s_all * first, -1, False)]
     for c, sc in enumerate(scales):
-        xo = np.maximum(np.minimum((leg - flat / (v1 * sc)).min(axis=1), far_x[:, c]), 0.0)
-        x_first = max(float((up - h0 / (v1 * sc)).min()), 0.0)
-        x_land = max(float((home - h0 / (v2 * sc)).min()), 0.0)
+        xo, x2 = _two_least(leg - flat / (v1 * sc), far_x[:, c])
+        xo, x2 = np.maximum(xo, 0.0), np.maximum(x2, 0.0)
+        xf = up - h0 / (v1 * sc)  # take-off / landing excess per target
+        xl = home - h0 / (v2 * sc)
+        x_first = max(float(xf.min()), 0.0)
+        x_land = max(float(xl.min()), 0.0)
         kappa = 1.0 / (v1 * sc) + 1.0 / (v2 * sc)
-        r = reach
+        pair = 0.5 * (xo + x2)  # by degrees: a target's share of its legs
+        ef, el = xf - 0.5 * x2, xl - 0.5 * x2
         if limit is not None:
             # a sortie holding i works at least sum(hold + xo) - max xo + x_first + x_land
             # + h_i kappa, so sum over it of (hold + xo) / room_i is at most 1
-            room = limit - x_first - x_land + float(xo.max()) - h0 * kappa
-            if room.min() > 0:
-                w = (hold + xo) / room
-                need_w = max(need_w, _ceil(float(w.sum())))
-                r = max(r, reach_of(w, h0))
-        radial = r * kappa
+            rm = limit - x_first - x_land + float(xo.max()) - h0 * kappa
+            if rm.min() > 0:
+                weights.append((hold + xo) / rm)
+            # by degrees: sum(hold + pair) + least ef + least el + h_i kappa
+            rm = limit - float(ef.min()) - float(el.min()) - h0 * kappa
+            if rm.min() > 0:
+                weights.append((hold + pair) / rm)
         # the legs out of R's targets: each at least xo_i, but the last is the return
         # (at least x_land): sum xo - max xo + x_land, or sum min(xo_i, x_land)
-        parts.append((float(xo.sum()) + radial, x_first + x_land - float(xo.max())))
-        parts.append((float(np.minimum(xo, x_land).sum()) + radial, x_first))
-    need = max(need_w, _ceil(mission.total_dose / d.tank) if d.tank else 1)
-    work = 0.0
-    for _ in range(3):  # S and W bound each other
-        work = float(hold.sum()) + max(a + need * b for a, b in parts)
-        if limit is not None and limit > 0:
-            need = max(need, _ceil(work / limit))
+        parts.append((float(xo.sum()), s_all * (x_first + x_land - float(xo.max())), c, True))
+        parts.append((float(np.minimum(xo, x_land).sum()), s_all * x_first, c, True))
+        parts.append((float(pair.sum()), _smallest_sums(ef, n) + _smallest_sums(el, n), c,
+                      True))
+    # the sum over sorties of `far`, at least (every weight family sums to <= 1 a sortie)
+    reach = max([reach_of(w, h0) for w in weights], default=float(h0.max()))
+    need = max([_ceil(float(w.sum())) for w in weights], default=1)
+    if d.tank:
+        need = max(need, _ceil(mission.total_dose / d.tank))
+    kap = 1.0 / (v1 * scales) + 1.0 / (v2 * scales)
+    works = np.stack([a + e + (reach * kap[c] if radial else 0.0)
+                      for a, e, c, radial in parts]) + float(hold.sum())
+    win = np.argmax(works, axis=0)
+    work = works[win, np.arange(n)]
+    ok = s_all >= need
+    if limit is not None and limit > 0:
+        ok &= s_all * limit * (1 + 1e-12) >= work  # S sorties hold all the work
     farthest = float((hold + up + home).max()) if mission.heights is None and \
         not d.flies_vehicle else float((hold + h0 * (1.0 / v1 + 1.0 / v2)).max())
-    makespan = max((work + max(0, need - m) * d.swap_time) / m, farthest)
-    return {"total_work": float(work), "sorties": float(need), "farthest": float(farthest),
-            "makespan": float(makespan)}
+    swaps = np.maximum(0.0, s_all - m) * d.swap_time
+    if not ok.any():  # no S fits: the limits themselves are infeasible; the least S then
+        ok[-1] = True
+    span = np.where(ok, (work + swaps) / m, np.inf)
+    s = int(np.argmin(span))
+    makespan = max(float(span[s]), farthest)
+    a, e, c, radial = parts[int(win[s])]
+    sc = float(scales[c]) if c >= 0 else 0.0
+    rad = reach * float(kap[c]) if radial else 0.0
+    return {"total_work": float(work[s]), "sorties": float(s + 1), "farthest": farthest,
+            "makespan": makespan, "hold": float(hold.sum()), "ends": float(e[s]),
+            "between": a, "radial": rad, "swaps": float(swaps[s]), "scale": sc}
 
 
 def large_lower_bound(mission: Mission) -> float:
