@@ -100,7 +100,60 @@ def child(job: dict) -> dict:  # type: ignore[type-arg]
     met = plan.metrics
     out.update(makespan=met.makespan, bound=plan.lower_bound,
                sorties=sum(len(r.sorties) for r in plan.routes), peak_mb=_peak_mb())
+    if job.get("parts"):
+        out["parts"] = decompose(plan)
     return out
+
+
+PARTS = (("sorties", "sorties"), ("hold", "holds"), ("ends", "take-off + landing"),
+         ("between", "legs between trees"), ("radial", "radial out + back"),
+         ("detour", "detour beyond radial"), ("swaps", "swaps"), ("idle", "idle"))
+
+
+def decompose(plan):  # type: ignore[no-untyped-def]
+    """The plan's and the bound's drone-seconds in the same parts: {part: (plan, bound)}.
+
+    In the bound's terms (large/bound.py: its ``scale``, ``ends_scale``, ``kappa``), a
+    sortie's flight is its radial part far x kappa (far: its farthest tree from the base,
+    horizontally), the take-off and landing legs beyond h / (their speed x ends_scale),
+    the legs between trees beyond h / (v1 x scale), and the detour: the rest of its
+    horizontal part. Idle is m x makespan less the work and swaps."""
+    from sprayplan.large.bound import sortie_bound, speeds
+
+    mission = plan.mission
+    b = sortie_bound(mission)
+    v1, v2 = speeds(mission, 0)
+    sc = b["scale"] or 1.0
+    es = b["ends_scale"] or 1.0
+    kappa = b["kappa"] or 1 / v1 + 1 / v2
+    pts = np.asarray(mission.flight_points)
+    h0 = np.hypot(*(pts[1:, :2] - pts[0, :2]).T)
+    hold = np.asarray(mission.hold_time)
+    got = dict.fromkeys(("hold", "ends", "between", "radial", "detour"), 0.0)
+    count = 0
+    for r in plan.routes:
+        for s in r.sorties:
+            s = np.asarray(s, dtype=np.int64)
+            nodes = np.r_[0, s + 1, 0]
+            legs = np.asarray(mission.leg_times(0, nodes[:-1], nodes[1:]))
+            flat = np.hypot(*(pts[nodes[1:], :2] - pts[nodes[:-1], :2]).T)
+            ends = legs[0] - flat[0] / (v1 * es) + legs[-1] - flat[-1] / (v2 * es)
+            between = float((legs[1:-1] - flat[1:-1] / (v1 * sc)).sum())
+            radial = float(h0[s].max()) * kappa
+            got["hold"] += float(hold[s].sum())
+            got["ends"] += ends
+            got["between"] += between
+            got["radial"] += radial
+            got["detour"] += float(legs.sum()) - ends - between - radial
+            count += 1
+    met = plan.metrics
+    got["swaps"] = float(sum(met.swap_time))
+    work = sum(v for k, v in got.items() if k != "swaps")
+    got["idle"] = mission.m * met.makespan - work - got["swaps"]
+    got["sorties"] = float(count)
+    bound = {k: b.get(k, 0.0) for k, _ in PARTS}
+    bound["idle"] = mission.m * b["makespan"] - b["total_work"] - b["swaps"]
+    return {k: (float(got[k]), float(bound[k])) for k, _ in PARTS}
 
 
 def pyvrp_plan(mission, seconds: float, seed: int):  # type: ignore[no-untyped-def]
@@ -163,7 +216,8 @@ def gap(r: dict) -> str:  # type: ignore[type-arg]
 
 def report_size(n: int, m: int, seconds: float, seed: int) -> None:
     first = run({"kind": "first", "n": n, "m": m, "seed": seed})
-    full = run({"kind": "memetic", "n": n, "m": m, "seed": seed, "time": seconds})
+    full = run({"kind": "memetic", "n": n, "m": m, "seed": seed, "time": seconds,
+                "parts": True})
     print(f"\n## n = {first['n']}, m = {m}: {first['n'] * DOSE:.0f} L")
     print(f"field built in {first['build_s']:.1f} s; lower bound {full['bound']:.1f} s")
     print(f"first valid plan: {first['first_s']:.1f} s, makespan {first['makespan']:.1f} s, "
@@ -179,12 +233,32 @@ def report_size(n: int, m: int, seconds: float, seed: int) -> None:
             print(f"{t:10.1f} {min(seen):16.1f} {len(seen) - 1:13d}")
     print(f"final: makespan {full['makespan']:.1f} s, {full['sorties']} sorties, "
           f"gap to the bound {gap(full)}")
+    print_parts(full["parts"], m * full["bound"])
+
+
+def print_parts(parts: dict, scale: float) -> None:  # type: ignore[type-arg]
+    """The final plan's and the bound's drone-seconds side by side (``decompose``)."""
+    print(f"{'drone-seconds':<22} {'plan':>10} {'bound':>10} {'plan - bound':>13} "
+          f"{'% of m x LB':>12}")
+    for key, label in PARTS:
+        p, b = parts[key]
+        if key == "sorties":
+            print(f"{label:<22} {p:10.0f} {b:10.0f} {p - b:13.0f}")
+        else:
+            print(f"{label:<22} {p:10.1f} {b:10.1f} {p - b:13.1f} "
+                  f"{100 * (p - b) / scale:11.2f}%")
+    tp = sum(v[0] for k, v in parts.items() if k != "sorties")
+    tb = sum(v[1] for k, v in parts.items() if k != "sorties")
+    print(f"{'m x makespan':<22} {tp:10.1f} {tb:10.1f} {tp - tb:13.1f} "
+          f"{100 * (tp - tb) / scale:11.2f}%")
 
 
 def report_peer(n: int, m: int, seconds: float, seed: int) -> None:
-    ours = run({"kind": "memetic", "n": n, "m": m, "seed": seed, "time": seconds})
+    ours = run({"kind": "memetic", "n": n, "m": m, "seed": seed, "time": seconds,
+                "parts": True})
     try:
-        peer = run({"kind": "pyvrp", "n": n, "m": m, "seed": seed, "time": seconds})
+        peer = run({"kind": "pyvrp", "n": n, "m": m, "seed": seed, "time": seconds,
+                    "parts": True})
     except subprocess.CalledProcessError:
         print(f"\n## peer at n = {n}: PyVRP failed (is it installed? pip install -e '.[bench]')")
         return
@@ -195,6 +269,9 @@ def report_peer(n: int, m: int, seconds: float, seed: int) -> None:
         print(f"{name:<10} {r['makespan']:11.1f} {r['sorties']:8d} {gap(r):>8} "
               f"{r['solve_s']:7.1f} {r['peak_mb']:8.0f}")
     print(f"memetic / pyvrp: {ours['makespan'] / peer['makespan']:.4f}")
+    for name, r in (("memetic", ours), ("pyvrp", peer)):
+        print(f"\n{name}:")
+        print_parts(r["parts"], m * r["bound"])
 
 
 def main() -> None:

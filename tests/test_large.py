@@ -9,6 +9,8 @@ import math
 
 import numpy as np
 import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
 
 import sprayplan.large as large
 from sprayplan import motion as vehicle_motion
@@ -267,6 +269,58 @@ def test_sortie_bound_never_exceeds_the_optimum(seed, motion, extra, heights):
     got = sortie_bound(mis, k=2)
     assert got["makespan"] <= opt * (1 + 1e-9)
     assert got["makespan"] > 0
+
+
+def rows_field(n: int, seed: int, motion: str, m: int, gap: float, spread: float) -> Mission:
+    """Targets in short rows ``gap`` apart, a block ``spread`` m from the base (so legs
+    between targets and the take-off / landing legs both matter to the bound)."""
+    rng = np.random.default_rng(seed)
+    i = np.arange(n)
+    pts = np.column_stack([(i % 3) * gap + rng.normal(0, 0.3, n),
+                           spread + (i // 3) * 2.5 * gap + rng.normal(0, 0.3, n),
+                           rng.uniform(0, 3, n)])
+    d = Drone(speed=4.0, endurance=float(rng.uniform(60, 160)) + 4 * spread / 4.0,
+              tank=float(rng.uniform(1.0, 2.5)), swap_time=float(rng.uniform(0, 20)),
+              motion=motion)
+    return Mission.build([0, 0, 0], pts, drones=[d] * m, spray_time=rng.uniform(0, 4, n),
+                         dose=rng.uniform(0.2, 0.8, n))
+
+
+@settings(max_examples=40, deadline=None)
+@given(n=st.integers(2, 6), seed=st.integers(0, 10**6), m=st.integers(1, 2),
+       motion=st.sampled_from(["paper", "vehicle"]), gap=st.floats(0.5, 8.0),
+       spread=st.floats(0.0, 60.0), k=st.integers(1, 4))
+def test_sortie_bound_stays_below_the_optimum_on_rows(n, seed, m, motion, gap, spread, k):
+    """Any neighbour-list size, rows near or far: never above the brute-force optimum."""
+    mis = rows_field(n, seed, motion, m, gap, spread)
+    try:
+        mis.check_feasible()
+    except Exception:
+        return
+    opt = _optimum(mis)
+    if not math.isfinite(opt):
+        return
+    got = sortie_bound(mis, k=k)
+    assert 0 < got["makespan"] <= opt * (1 + 1e-9)
+    parts = ("hold", "ends", "between", "radial", "swaps")
+    assert sum(got[p] for p in parts) == pytest.approx(got["total_work"] + got["swaps"])
+
+
+def test_sortie_bound_by_degrees_binds_below_the_optimum():
+    """Vehicle-model rows (stops make every leg between targets cost): the degree count
+    of those legs is the part that binds on some fields, and stays below the optimum."""
+    won = 0
+    for seed in range(12):
+        mis = rows_field(6, 500 + seed, "vehicle", 1 + seed % 2, 3.0, 30.0)
+        try:
+            mis.check_feasible()
+        except Exception:
+            continue
+        opt = _optimum(mis)
+        got = sortie_bound(mis, k=3)
+        assert got["makespan"] <= opt * (1 + 1e-9)
+        won += got["by_degrees"] > 0
+    assert won > 0
 
 
 @pytest.mark.parametrize("straight", [True, False])

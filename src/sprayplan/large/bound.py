@@ -60,7 +60,7 @@ def _leg_model(mission: Mission, drone: int) -> Callable[..., np.ndarray] | None
 
 
 def far_floors(mission: Mission, drone: int, radii: np.ndarray, longest: float,
-               v1: np.ndarray, cells: int = 96, angles: int = 24) -> tuple[np.ndarray, np.ndarray]:
+               v1: np.ndarray, cells: int = 3000, angles: int = 24) -> tuple[np.ndarray, np.ndarray]:
     """For each radius R, floors on the time (n,) and on the excess t - h / v (n, len(v1))
     for each speed in ``v1``, of every leg between two targets at a 3D distance L in
     [R, ``longest``].
@@ -152,7 +152,10 @@ def sortie_bound(mission: Mission, k: int = 16) -> dict[str, float]:
     its decomposition at the bound's S: ``hold``, ``ends`` (take-off and landing legs
     beyond their radial part), ``between`` (legs between targets beyond theirs),
     ``radial`` (the sum over sorties of far (1 / v + 1 / v2)), ``swaps`` and ``scale``
-    (the speed factor of that decomposition).
+    (the speed factor of that decomposition: legs between targets at ``scale`` v1, the
+    take-off and landing at ``ends_scale`` x their speed, the radial part ``kappa`` per
+    metre of far), ``by_degrees`` (1.0 when the legs' degree
+    count below gives it).
 
     The decomposition t = h / v + excess holds for any v at least the top horizontal
     speed; a higher v moves time from the radial part into the excess, so the bound is
@@ -191,11 +194,18 @@ def sortie_bound(mission: Mission, k: int = 16) -> dict[str, float]:
     lim_w = (hold + inter) / room if room is not None and room > 0 else None
     weights = [w for w in (tank_w, lim_w) if w is not None]
     s_all = np.arange(1, n + 1, dtype=np.float64)  # every possible number of sorties
-    # per part: (total over targets, [per S: the sortie ends' part], scale index, radial?)
-    parts: list[tuple[float, np.ndarray, int, bool]] = [
+    # per part: (total over targets, [per S: the sortie ends' part], scale index, radial?,
+    # [per S: the take-off and landing legs' own part, for the decomposition])
+    ends = s_all * (first + float(home.min()))
+    parts: list[tuple[float, np.ndarray, int, bool, np.ndarray]] = [
         (float(inter.sum()), s_all * (first + float(home.min()) - float(inter.max())), -1,
-         False),
-        (float(out_time.sum()), s_all * first, -1, False)]
+         False, ends),
+        (float(out_time.sum()), s_all * first, -1, False, s_all * first)]
+    xf1, xl1 = up - h0 / v1, home - h0 / v2  # take-off / landing excess at their speeds
+    kap = 1.0 / (v1 * scales) + 1.0 / (v2 * scales)
+    # the ends at their own speeds, the legs between at v1 sc: out and back to `far` each
+    # at the faster of the speeds on its way
+    kap_mixed = 1.0 / (v1 * scales) + 1.0 / np.maximum(v1 * scales, v2)
     for c, sc in enumerate(scales):
         xo, x2 = _two_least(leg - flat / (v1 * sc), far_x[:, c])
         xo, x2 = np.maximum(xo, 0.0), np.maximum(x2, 0.0)
@@ -216,20 +226,30 @@ def sortie_bound(mission: Mission, k: int = 16) -> dict[str, float]:
             rm = limit - float(ef.min()) - float(el.min()) - h0 * kappa
             if rm.min() > 0:
                 weights.append((hold + pair) / rm)
+            rm = limit - float((xf1 - 0.5 * x2).min()) - float((xl1 - 0.5 * x2).min()) \
+                - h0 * float(kap_mixed[c])
+            if rm.min() > 0:
+                weights.append((hold + pair) / rm)
         # the legs out of R's targets: each at least xo_i, but the last is the return
         # (at least x_land): sum xo - max xo + x_land, or sum min(xo_i, x_land)
-        parts.append((float(xo.sum()), s_all * (x_first + x_land - float(xo.max())), c, True))
-        parts.append((float(np.minimum(xo, x_land).sum()), s_all * x_first, c, True))
+        ends = s_all * (x_first + x_land)
+        parts.append((float(xo.sum()), s_all * (x_first + x_land - float(xo.max())), c, True,
+                      ends))
+        parts.append((float(np.minimum(xo, x_land).sum()), s_all * x_first, c, True,
+                      s_all * x_first))
         parts.append((float(pair.sum()), _smallest_sums(ef, n) + _smallest_sums(el, n), c,
-                      True))
+                      True, _smallest_sums(xf, n) + _smallest_sums(xl, n)))
+        parts.append((float(pair.sum()), _smallest_sums(xf1 - 0.5 * x2, n)
+                      + _smallest_sums(xl1 - 0.5 * x2, n), len(scales) + c, True,
+                      _smallest_sums(xf1, n) + _smallest_sums(xl1, n)))
     # the sum over sorties of `far`, at least (every weight family sums to <= 1 a sortie)
     reach = max([reach_of(w, h0) for w in weights], default=float(h0.max()))
     need = max([_ceil(float(w.sum())) for w in weights], default=1)
     if d.tank:
         need = max(need, _ceil(mission.total_dose / d.tank))
-    kap = 1.0 / (v1 * scales) + 1.0 / (v2 * scales)
+    kap = np.concatenate([kap, kap_mixed])  # index c: scale c; len(scales) + c: mixed
     works = np.stack([a + e + (reach * kap[c] if radial else 0.0)
-                      for a, e, c, radial in parts]) + float(hold.sum())
+                      for a, e, c, radial, _ in parts]) + float(hold.sum())
     win = np.argmax(works, axis=0)
     work = works[win, np.arange(n)]
     ok = s_all >= need
@@ -243,12 +263,17 @@ def sortie_bound(mission: Mission, k: int = 16) -> dict[str, float]:
     span = np.where(ok, (work + swaps) / m, np.inf)
     s = int(np.argmin(span))
     makespan = max(float(span[s]), farthest)
-    a, e, c, radial = parts[int(win[s])]
-    sc = float(scales[c]) if c >= 0 else 0.0
+    _, _, c, radial, pure = parts[int(win[s])]
+    by_degrees = float(int(win[s]) >= 2 and (int(win[s]) - 2) % 4 >= 2)
+    sc = float(scales[c % len(scales)]) if c >= 0 else 0.0
+    ends_scale = sc if c < len(scales) else 1.0
     rad = reach * float(kap[c]) if radial else 0.0
+    between = float(work[s]) - float(hold.sum()) - rad - float(pure[s])
     return {"total_work": float(work[s]), "sorties": float(s + 1), "farthest": farthest,
-            "makespan": makespan, "hold": float(hold.sum()), "ends": float(e[s]),
-            "between": a, "radial": rad, "swaps": float(swaps[s]), "scale": sc}
+            "makespan": makespan, "hold": float(hold.sum()), "ends": float(pure[s]),
+            "between": between, "radial": rad, "swaps": float(swaps[s]), "scale": sc,
+            "ends_scale": ends_scale, "kappa": float(kap[c]) if radial else 0.0,
+            "by_degrees": by_degrees}
 
 
 def large_lower_bound(mission: Mission) -> float:
