@@ -1,7 +1,9 @@
 """The sparse sorties search for large fields (no n x n matrix anywhere).
 
-1. A giant tour: the targets in Hilbert-curve order (local, and O(n log n)).
-2. Cut into sorties by the least total work + swaps (``_kernels/split_sparse.py``).
+1. Two giant tours: the targets in Hilbert-curve order (local, and O(n log n)), and
+   along the rows (``strips.py``).
+2. Each cut into sorties by the least total work + swaps (``_kernels/split_sparse.py``);
+   the better split is the start.
 3. Target moves between sorties (relocate, swap, 2-opt*, 2-opt; ``_kernels/cvrp.py``),
    then, until the stop fires, ruin-and-recreate around a random target followed by the
    same local search, kept when the total work + swaps does not grow.
@@ -25,6 +27,7 @@ from ..plan import Plan
 from ..solvers.base import Progress, ProgressEvent, Result, Stop
 from ..sorties.schedule import assign, loads
 from .costs import SparseCosts, sparse_costs
+from .strips import strip_order
 
 # the kernels, typed loosely: they take the solution's arrays splatted
 local_search: Any = cvrp.local_search
@@ -161,8 +164,20 @@ def fleet_limits(mission: Mission) -> Limits:
                   math.inf if d.tank is None else float(d.tank), float(d.swap_time))
 
 
-def split_giant(sc: SparseCosts, tour: np.ndarray, lim: Limits) -> list[list[int]]:
-    """The giant tour cut into sorties (least total work + swaps)."""
+def start_sorties(sc: SparseCosts, lim: Limits) -> list[list[int]]:
+    """The split (least total work + swaps) of the better of two giant tours: along a
+    Hilbert curve, and along the rows (``strips.strip_order``)."""
+    pts = np.asarray(sc.mission.flight_points)
+    tours = (hilbert_order(pts[1:, :2]).astype(np.int64),
+             strip_order(pts[1:, :2], np.asarray(sc.near)[:, 0], pts[0, :2]))
+    cuts = [split_giant(sc, t, lim, total=True) for t in tours]
+    return min(cuts, key=lambda c: c[0])[1]
+
+
+def split_giant(sc: SparseCosts, tour: np.ndarray, lim: Limits, total: bool = False
+                ) -> Any:
+    """The giant tour cut into sorties (least total work + swaps); with ``total``,
+    (that total, the sorties)."""
     legs = sc.legs(tour[:-1], tour[1:]) if len(tour) > 1 else np.zeros(0)
     dose = np.asarray(sc.mission.dose, dtype=np.float64)
     value, starts = split_total(tour, np.ascontiguousarray(legs), np.asarray(sc.base), dose,
@@ -171,7 +186,8 @@ def split_giant(sc: SparseCosts, tour: np.ndarray, lim: Limits) -> list[list[int
         raise InfeasibleError("no split of the field into sorties fits the drones' endurance "
                               "and tanks; check the fleet")
     bounds = [*starts.tolist(), len(tour)]
-    return [tour[a:b].tolist() for a, b in zip(bounds[:-1], bounds[1:])]
+    cut = [tour[a:b].tolist() for a, b in zip(bounds[:-1], bounds[1:])]
+    return (float(value), cut) if total else cut
 
 
 def schedule(sol: Sortied, m: int, lim: Limits) -> tuple[float, list[list[list[int]]]]:
@@ -204,8 +220,7 @@ def search(mission: Mission, *, method: str, stop: Stop, seed: int,
     if initial is not None:
         sorties = [list(x) for r in initial.routes for x in r.sorties if len(x)]
     else:
-        tour = hilbert_order(np.asarray(mission.flight_points[1:, :2])).astype(np.int64)
-        sorties = split_giant(sc, tour, lim)
+        sorties = start_sorties(sc, lim)
     pairs = np.asarray([(a, b) for s in sorties for a, b in zip(s[:-1], s[1:])],
                        dtype=np.int64).reshape(-1, 2)
     near, ncost = with_legs(sc, pairs)
