@@ -352,3 +352,48 @@ def test_solve_takes_the_sparse_path_without_a_dense_matrix(monkeypatch):
     assert plans[0].lower_bound is not None
     assert plans[0].metrics.makespan >= plans[0].lower_bound
     assert sum(len(r.sorties) for r in plans[0].routes) > 3
+
+
+def _nearest(xy: np.ndarray) -> np.ndarray:
+    from scipy.spatial import cKDTree
+
+    return cKDTree(xy).query(xy, k=2)[1][:, 1].astype(np.int64)
+
+
+@pytest.mark.parametrize("angle", [0.0, 0.4, 1.3, -2.0])
+def test_strip_order_flies_each_row_end_to_end(angle):
+    from sprayplan.large.strips import row_direction, strip_order
+
+    rng = np.random.default_rng(7)
+    rows, per = 5, 9
+    r, c = np.meshgrid(np.arange(rows), np.arange(per), indexing="ij")
+    local = np.column_stack([c.ravel() * 2.0, r.ravel() * 4.5]) + rng.normal(0, 0.05, (45, 2))
+    rot = np.array([[np.cos(angle), -np.sin(angle)], [np.sin(angle), np.cos(angle)]])
+    xy = local @ rot.T
+    near = _nearest(xy)
+    assert abs(abs(float(row_direction(xy, near) @ rot[:, 0])) - 1.0) < 1e-3
+    start = np.array([8.0, -10.0]) @ rot.T  # beside row 0
+    order = strip_order(xy, near, start)
+    assert sorted(order.tolist()) == list(range(45))
+    row_of = r.ravel()[order]
+    assert row_of.tolist() == sorted(row_of.tolist())  # row by row from the start's side
+    col_of = c.ravel()[order]
+    for k in range(rows):
+        cols = col_of[row_of == k]
+        assert np.all(np.abs(np.diff(cols)) == 1)  # each row end to end
+    ends = [col_of[row_of == k] for k in range(rows)]
+    for a, b in zip(ends[:-1], ends[1:]):
+        assert a[-1] == b[0]  # boustrophedon: the next row starts where this one ended
+
+
+@settings(max_examples=30, deadline=None)
+@given(n=st.integers(2, 60), seed=st.integers(0, 10**6))
+def test_strip_order_is_a_permutation(n, seed):
+    from sprayplan.large.strips import strip_order
+
+    rng = np.random.default_rng(seed)
+    xy = rng.uniform(-30, 30, (n, 2))
+    if seed % 3 == 0:
+        xy[: n // 2] = xy[0]  # duplicates
+    order = strip_order(xy, _nearest(xy), rng.uniform(-40, 40, 2))
+    assert sorted(order.tolist()) == list(range(n))

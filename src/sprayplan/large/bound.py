@@ -59,45 +59,53 @@ def _leg_model(mission: Mission, drone: int) -> Callable[..., np.ndarray] | None
     return paper
 
 
-def far_floors(mission: Mission, drone: int, radii: np.ndarray, longest: float,
-               v1: np.ndarray, cells: int = 3000, angles: int = 24) -> tuple[np.ndarray, np.ndarray]:
+def far_floors(mission: Mission, drone: int, radii: np.ndarray, v1: np.ndarray,
+               cells: int = 3000, rises: int = 16) -> tuple[np.ndarray, np.ndarray]:
     """For each radius R, floors on the time (n,) and on the excess t - h / v (n, len(v1))
-    for each speed in ``v1``, of every leg between two targets at a 3D distance L in
-    [R, ``longest``].
+    for each speed in ``v1``, of every leg between two targets at a 3D distance of at
+    least R.
 
-    Lengths are cut geometrically and directions (elevation angle, up or down) evenly into
-    cells; in a cell [L0, L1] x [a0, a1] a leg is at least L0 cos a1 long horizontally (at
-    most L1 cos a0) and changes height by at least L0 sin a0, so (the model being monotone
-    in both) it takes at least f(L0 cos a1, L0 sin a0). Without a leg model (a height
-    model) the time floor is R / top speed and the excess floor 0."""
+    Such a leg's horizontal length h is at most the targets' horizontal diameter and its
+    height change dz at most their height range. Those ranges are cut into cells, h
+    geometrically and dz evenly; in a cell [h0, h1] x [z0, z1] a leg takes at least
+    f(h0, z0) (the model being monotone in both, climbing or descending), has an excess
+    of at least f(h0, z0) - h1 / v, and is at most hypot(h1, z1) long, so only the cells
+    at least R long count for R. Without a leg model (a height model) the time floor is
+    R / top speed and the excess floor 0."""
     radii = np.asarray(radii, dtype=np.float64)
     f = _leg_model(mission, drone)
     time_floor = radii / top_speed(mission, drone)
     v1 = np.atleast_1d(np.asarray(v1, dtype=np.float64))
     excess = np.zeros((radii.shape[0], v1.shape[0]))
+    pts = np.asarray(mission.flight_points[1:], dtype=np.float64)
     positive = radii[radii > 0]
-    if f is None or positive.size == 0 or longest <= 0:
+    if f is None or positive.size == 0 or pts.shape[0] < 2:
         return time_floor, excess
-    lo = float(positive.min())
-    hi = max(float(longest) * (1 + 1e-9), lo * (1 + 1e-6))
-    edges = np.geomspace(lo, hi, cells + 1)
-    a = np.linspace(0.0, 0.5 * math.pi, angles + 1)
-    l0 = edges[:-1, None]
-    h = l0 * np.cos(a[None, 1:])
-    h[:, -1] = 0.0  # a vertical leg has no horizontal part (cos(pi / 2) is not 0 in floats)
-    dz = l0 * np.sin(a[None, :-1])
-    zero = np.zeros_like(h)
-    t = np.minimum(f(h, dz, zero), f(h, zero, dz))  # climbing or descending
-    h_most = edges[1:, None] * np.cos(a[None, :-1])
-    cell_t = t.min(axis=1)
-    cell_x = (t[:, :, None] - h_most[:, :, None] / v1[None, None, :]).min(axis=1)
-    suffix_t = np.minimum.accumulate(cell_t[::-1])[::-1]  # legs at least edges[g] long
-    suffix_x = np.maximum(np.minimum.accumulate(cell_x[::-1], axis=0)[::-1], 0.0)
-    g = np.searchsorted(edges, radii, side="right") - 1  # the last edge <= R
-    ok = (radii > 0) & (g >= 0) & (radii <= hi)
-    gi = np.minimum(g[ok], cells - 1)
+    h_span = float(np.linalg.norm(np.ptp(pts[:, :2], axis=0))) * (1 + 1e-9) + 1e-9
+    z_span = float(np.ptp(pts[:, 2])) * (1 + 1e-9) + 1e-9
+    lo = min(float(positive.min()), h_span) * 1e-2
+    h_edges = np.concatenate([[0.0], np.geomspace(lo, max(h_span, lo * (1 + 1e-6)), cells)])
+    z_edges = np.linspace(0.0, z_span, rises + 1)
+    h0, z0 = np.meshgrid(h_edges[:-1], z_edges[:-1], indexing="ij")
+    h1, z1 = np.meshgrid(h_edges[1:], z_edges[1:], indexing="ij")
+    zero = np.zeros_like(h0)
+    t = np.minimum(f(h0, z0, zero), f(h0, zero, z0)).ravel()  # climbing or descending
+    t = np.where(np.isnan(t), 0.0, t)
+    x = t[:, None] - h1.ravel()[:, None] / v1[None, :]
+    longest = np.hypot(h1, z1).ravel()
+    order = np.argsort(longest, kind="stable")
+    longest = longest[order]
+    suffix_t = np.minimum.accumulate(t[order][::-1])[::-1]  # cells at least that long
+    suffix_x = np.maximum(np.minimum.accumulate(x[order][::-1], axis=0)[::-1], 0.0)
+    g = np.searchsorted(longest, radii, side="left")  # the first cell that long
+    ok = (radii > 0) & (g < longest.size)
+    gi = g[ok]
     time_floor[ok] = np.maximum(time_floor[ok], suffix_t[gi])
     excess[ok] = suffix_x[gi]
+    # no leg is longer than the longest cell: beyond it, nothing to bound (no such leg)
+    far = (radii > 0) & (g >= longest.size)
+    time_floor[far] = np.inf
+    excess[far] = np.inf
     return time_floor, excess
 
 
@@ -143,7 +151,7 @@ def _two_least(x: np.ndarray, floor: np.ndarray) -> tuple[np.ndarray, np.ndarray
     a = np.minimum(xs[:, 0], floor)
     second = xs[:, 1] if xs.shape[1] > 1 else np.full(x.shape[0], np.inf)
     b = np.maximum(np.minimum(second, floor), a)
-    return a, b
+    return a, np.where(np.isfinite(b), b, a)  # no second leg: never an inner target
 
 
 def sortie_bound(mission: Mission, k: int = 16) -> dict[str, float]:
@@ -180,9 +188,8 @@ def sortie_bound(mission: Mission, k: int = 16) -> dict[str, float]:
     up = mission.leg_times(0, zero, tgt)  # take-off legs
     home = mission.leg_times(0, tgt, zero)  # return legs
     h0 = np.hypot(*(pts[1:, :2] - pts[0, :2]).T)
-    span = float(np.linalg.norm(np.ptp(pts[1:], axis=0)))
     scales = np.asarray(SCALES)
-    far_t, far_x = far_floors(mission, 0, radius, span, v1 * scales)
+    far_t, far_x = far_floors(mission, 0, radius, v1 * scales)
     hold = np.asarray(mission.hold_time)
     first = float(up.min())
     inter = np.minimum(leg.min(axis=1), far_t)  # least leg out of i to another target
