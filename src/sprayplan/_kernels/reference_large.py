@@ -121,3 +121,47 @@ def improving_move(sorties, near, ncost, base, dose, limit, tank, swap, rtol=1e-
                 if val is not None and val < now - 1e-7:
                     return kind, u, v
     return None
+
+
+def best_relocation(sorties, drone_of, near, ncost, base, dose, limit, tank, swap, top,
+                    rtol=1e-9):
+    """The twin of ``_kernels/balance.best_relocation`` on lists: (span, u, v, side) of
+    the move of a target of drone ``top`` (not alone in its sortie) next to a neighbour v
+    in another drone's sortie (side 0: after v, 1: before) with the least larger load of
+    the two drones; loads recomputed from scratch. (inf, None, None, None) when none."""
+    def loads(ss):
+        out = {}
+        for r, s in enumerate(ss):
+            if s:
+                d = drone_of[r]
+                out[d] = out.get(d, -swap) + sortie_work(s, near, ncost, base) + swap
+        return out
+
+    where = {t: r for r, s in enumerate(sorties) for t in s}
+    best = (math.inf, None, None, None)
+    now = loads(sorties)
+    for u in sorted(t for r, s in enumerate(sorties) if drone_of[r] == top and len(s) > 1
+                    for t in s):
+        ru = where[u]
+        for v in near[u]:
+            if v < 0:
+                continue
+            rv = where[v]
+            if drone_of[rv] == top or rv == ru:
+                continue
+            for side in (0, 1):
+                new = [list(s) for s in sorties]
+                new[ru].remove(u)
+                new[rv].insert(new[rv].index(v) + (1 - side), u)
+                w = sortie_work(new[rv], near, ncost, base)
+                if w is None or sortie_work(new[ru], near, ncost, base) is None:
+                    continue
+                if w > limit * (1 + rtol) + rtol or \
+                        sum(dose[t] for t in new[rv]) > tank * (1 + rtol) + rtol:
+                    continue
+                got = loads(new)
+                span = max(got[top], got[drone_of[rv]])
+                if span < best[0] - 1e-9:
+                    best = (span, u, v, side)
+    del now
+    return best

@@ -7,7 +7,9 @@
 3. Target moves between sorties (relocate, swap, 2-opt*, 2-opt; ``_kernels/cvrp.py``),
    then, until the stop fires, ruin-and-recreate around a random target followed by the
    same local search, kept when the total work + swaps does not grow.
-4. The sorties assigned to drones by the makespan scheduler (``sorties/schedule.py``).
+4. The sorties assigned to drones by the makespan scheduler (``sorties/schedule.py``),
+   then single targets moved from the busiest drone's sorties to other drones' while
+   that lowers the makespan (``balance.py``).
 """
 
 from __future__ import annotations
@@ -26,6 +28,7 @@ from ..mission import Mission
 from ..plan import Plan
 from ..solvers.base import Progress, ProgressEvent, Result, Stop
 from ..sorties.schedule import assign, loads
+from .balance import balanced
 from .costs import SparseCosts, sparse_costs
 from .strips import strip_order
 
@@ -164,30 +167,57 @@ def fleet_limits(mission: Mission) -> Limits:
                   math.inf if d.tank is None else float(d.tank), float(d.swap_time))
 
 
-def start_sorties(sc: SparseCosts, lim: Limits) -> list[list[int]]:
-    """The split (least total work + swaps) of the better of two giant tours: along a
-    Hilbert curve, and along the rows (``strips.strip_order``)."""
+def start_sorties(sc: SparseCosts, lim: Limits, m: int) -> list[list[int]]:
+    """The start: splits of two giant tours, along a Hilbert curve and along the rows
+    (``strips.strip_order``), each by the least total work + swaps and, when the
+    drones fly few sorties each, also within shorter limits (more, shorter sorties,
+    which even out over the drones); the split whose schedule has the least makespan
+    (then total)."""
     pts = np.asarray(sc.mission.flight_points)
     tours = (hilbert_order(pts[1:, :2]).astype(np.int64),
              strip_order(pts[1:, :2], np.asarray(sc.near)[:, 0], pts[0, :2]))
-    cuts = [split_giant(sc, t, lim, total=True) for t in tours]
-    return min(cuts, key=lambda c: c[0])[1]
+    best: tuple[float, float, list[list[int]]] | None = None
+    for tour in tours:
+        for c, share in enumerate(SHARES):
+            if c and (best is None or len(best[2]) >= FEW * m or not math.isfinite(lim.limit)):
+                break
+            try:
+                _, cut, dur = split_giant(sc, tour, Limits(lim.limit * share, lim.tank,
+                                                           lim.swap), total=True)
+            except InfeasibleError:
+                break
+            total = float(sum(dur)) + lim.swap * len(cut)
+            span = max(loads(dur, assign(dur, m, lim.swap), lim.swap))
+            if best is None or (span, total) < best[:2]:
+                best = (span, total, cut)
+    assert best is not None
+    return best[2]
+
+
+SHARES = (1.0, 0.995, 0.99, 0.985, 0.98, 0.975, 0.97, 0.96, 0.95, 0.94, 0.93, 0.92, 0.9)
+FEW = 40  # sorties per drone below which the shorter-sortie splits are tried
 
 
 def split_giant(sc: SparseCosts, tour: np.ndarray, lim: Limits, total: bool = False
                 ) -> Any:
     """The giant tour cut into sorties (least total work + swaps); with ``total``,
-    (that total, the sorties)."""
+    (that total, the sorties, their costs)."""
     legs = sc.legs(tour[:-1], tour[1:]) if len(tour) > 1 else np.zeros(0)
     dose = np.asarray(sc.mission.dose, dtype=np.float64)
-    value, starts = split_total(tour, np.ascontiguousarray(legs), np.asarray(sc.base), dose,
+    base = np.asarray(sc.base)
+    value, starts = split_total(tour, np.ascontiguousarray(legs), base, dose,
                                 lim.limit, lim.tank, lim.swap, RTOL)
     if not math.isfinite(value):
         raise InfeasibleError("no split of the field into sorties fits the drones' endurance "
                               "and tanks; check the fleet")
     bounds = [*starts.tolist(), len(tour)]
     cut = [tour[a:b].tolist() for a, b in zip(bounds[:-1], bounds[1:])]
-    return (float(value), cut) if total else cut
+    if not total:
+        return cut
+    inner = np.concatenate([[0.0], np.cumsum(legs)])
+    dur = [float(base[tour[a]] + inner[b - 1] - inner[a] + base[tour[b - 1]])
+           for a, b in zip(bounds[:-1], bounds[1:])]
+    return float(value), cut, dur
 
 
 def schedule(sol: Sortied, m: int, lim: Limits) -> tuple[float, list[list[list[int]]]]:
@@ -220,7 +250,7 @@ def search(mission: Mission, *, method: str, stop: Stop, seed: int,
     if initial is not None:
         sorties = [list(x) for r in initial.routes for x in r.sorties if len(x)]
     else:
-        sorties = start_sorties(sc, lim)
+        sorties = start_sorties(sc, lim, mission.m)
     pairs = np.asarray([(a, b) for s in sorties for a, b in zip(s[:-1], s[1:])],
                        dtype=np.int64).reshape(-1, 2)
     near, ncost = with_legs(sc, pairs)
@@ -241,6 +271,7 @@ def search(mission: Mission, *, method: str, stop: Stop, seed: int,
     iteration = 0
     fresh = False  # a better total since the last schedule
     current, cur_value = best, value
+    start_value, unplaced = value, 0
     while not stop(history[-1][1]):
         iteration += 1
         trial = current.copy()
@@ -250,6 +281,7 @@ def search(mission: Mission, *, method: str, stop: Stop, seed: int,
         removed, back = ruin_recreate(int(rng.integers(0, 2**31 - 1)), size, n,
                                       *trial.arrays(), *args, touched)
         if back < removed:
+            unplaced += 1
             continue
         local_search(_around(touched[:back], near), 10 * size, n, *trial.arrays(), *args)
         v = trial.objective(lim.swap)
@@ -276,7 +308,8 @@ def search(mission: Mission, *, method: str, stop: Stop, seed: int,
                 if progress is not None:
                     progress(ProgressEvent(method, iteration, now - t0, history[-1][1],
                                            stop.fraction()))
-    got = schedule(best, mission.m, lim)
+    got = balanced(best.copy(), mission.m, lim.swap, lim.limit, lim.tank, dose, near, ncost,
+                   base, RTOL)
     if got[0] < kept[0] * (1 - 1e-12):
         kept = got
         history.append((time.perf_counter() - t0, got[0]))
@@ -285,7 +318,8 @@ def search(mission: Mission, *, method: str, stop: Stop, seed: int,
     return Result(plan=plan, method=method, seed=seed, runtime=0.0, iterations=iteration,
                   history=history, stats={"phase": "large-field sorties",
                                           "sorties": sum(len(s) for s in per_drone),
-                                          "total_work": value})
+                                          "total_work": value, "start_work": start_value,
+                                          "unplaced": unplaced})
 
 
 def _around(targets: np.ndarray, near: np.ndarray) -> np.ndarray:
