@@ -397,3 +397,58 @@ def test_strip_order_is_a_permutation(n, seed):
         xy[: n // 2] = xy[0]  # duplicates
     order = strip_order(xy, _nearest(xy), rng.uniform(-40, 40, 2))
     assert sorted(order.tolist()) == list(range(n))
+
+
+@pytest.mark.parametrize("seed", range(4))
+@pytest.mark.parametrize("motion", ["paper", "vehicle"])
+def test_best_relocation_matches_its_twin(seed, motion):
+    from sprayplan._kernels.balance import best_relocation
+
+    mis = field(30, 40 + seed, motion=motion, endurance=260.0, tank=4.0)
+    sol, args, _ = _solution(mis, 6, seed)
+    dose, near, ncost, base, limit, tank, swap, rtol = args
+    sorties = [s for s in sol.sorties()]
+    routes = [int(sol.route[s[0]]) for s in sorties]
+    m = 3
+    drone_of = np.full(len(sol.rwork), -1, dtype=np.int64)
+    for i, r in enumerate(routes):
+        drone_of[r] = i % m
+    load = np.zeros(m)
+    for i, r in enumerate(routes):
+        load[i % m] += sol.rwork[r] + (swap if i >= m else 0.0)
+    top = int(np.argmax(load))
+    cands = np.asarray([t for s, r in zip(sorties, routes) if drone_of[r] == top for t in s],
+                       dtype=np.int64)
+    span, u, a, _b = best_relocation(cands, top, drone_of, load, mis.n, sol.succ, sol.pred,
+                                    sol.route, sol.legc, sol.rwork, sol.rload, sol.rsize,
+                                    dose, near, ncost, base, limit, tank, rtol)
+    twin = ref.best_relocation(sorties, [int(drone_of[r]) for r in routes], near.tolist(),
+                               ncost.tolist(), base, dose, limit, tank, swap, top)
+    if twin[1] is None:
+        assert u == -1 and span == math.inf
+    else:
+        assert span == pytest.approx(twin[0], rel=1e-9)
+        assert drone_of[sol.route[u]] == top and drone_of[sol.route[a]] != top
+
+
+@pytest.mark.parametrize("seed", [1, 2])
+def test_balanced_lowers_the_schedule_and_keeps_every_target(seed):
+    from sprayplan.large.balance import balanced
+    from sprayplan.large.solve import fleet_limits, schedule
+
+    mis = field(60, 70 + seed, motion="vehicle", m=3, endurance=200.0, tank=4.0)
+    sol, args, _ = _solution(mis, 6, seed)
+    dose, near, ncost, base, limit, tank, swap, rtol = args
+    lim = fleet_limits(mis)
+    before = schedule(sol, 3, lim)[0]
+    span, per_drone = balanced(sol, 3, swap, limit, tank, dose, near, ncost, base, rtol)
+    assert span < before - 1.0  # these fields leave a drone idle after the schedule
+    assert sorted(t for d in per_drone for s in d for t in s) == list(range(mis.n))
+    _check(mis, sol, args)
+    dense = mis.cost_matrix(0)
+    works = []
+    for d in per_drone:
+        w = sum(float(sum(dense[a, b] for a, b in zip([0, *(t + 1 for t in s)],
+                                                       [*(t + 1 for t in s), 0]))) for s in d)
+        works.append(w + swap * max(0, len(d) - 1))
+    assert max(works) == pytest.approx(span, rel=1e-9)
