@@ -160,7 +160,9 @@ def test_ruin_and_recreate_keeps_every_target_once(seed):
     mis = field(50, 4 + seed, motion="vehicle", endurance=160.0)
     sol, args, _ = _solution(mis, 6, seed)
     out = np.empty(12, dtype=np.int64)
-    removed, back = ruin_recreate(seed, 12, mis.n, *sol.arrays(), *args, out)
+    key = np.asarray(mis.flight_points[1:, 0], dtype=np.float64)
+    removed, back = ruin_recreate(seed, 12, mis.n, *sol.arrays(), *args, out, key,
+                                  float(seed % 3 - 1))
     assert removed == back > 0
     _check(mis, sol, args)
 

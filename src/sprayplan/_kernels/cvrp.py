@@ -287,12 +287,13 @@ def ruin_recreate(seed: int, size: int, n: int, succ: np.ndarray, pred: np.ndarr
                   cuml: np.ndarray, rwork: np.ndarray, rload: np.ndarray, rsize: np.ndarray,
                   dose: np.ndarray, near: np.ndarray, ncost: np.ndarray, base: np.ndarray,
                   limit: float, tank: float, swap: float, rtol: float,
-                  out: np.ndarray) -> tuple[int, int]:
+                  out: np.ndarray, key: np.ndarray, sign: float) -> tuple[int, int]:
     """Remove up to ``size`` targets around a random one (breadth-first over the neighbour
     lists; a target is removed only when its two neighbours' leg is known and its sortie
     stays within the limit), then insert
-    each again, in random order, at its cheapest feasible place next to a neighbour, or
-    into an empty sortie. The reinserted targets are written to ``out``; returns (removed,
+    each again, in random order (``sign`` 0) or by ascending ``sign`` x ``key`` (say,
+    along the rows: sequences rebuilt in their order), at its cheapest feasible place
+    next to a neighbour, or into an empty sortie. The reinserted targets are written to ``out``; returns (removed,
     reinserted): fewer reinserted means no empty sortie was left (the caller undoes it)."""
     np.random.seed(seed)  # noqa: NPY002 (seeds numba's own generator)
     k = near.shape[1]
@@ -330,12 +331,15 @@ def ruin_recreate(seed: int, size: int, n: int, succ: np.ndarray, pred: np.ndarr
                 seen[v] = True
                 queue[qt] = v
                 qt += 1
-    # reinsert in random order
+    # reinsert in random order, or sorted by the key
     for t in range(m - 1, 0, -1):
         j = np.random.randint(0, t + 1)  # noqa: NPY002
         tmp = lst[t]
         lst[t] = lst[j]
         lst[j] = tmp
+    if sign != 0.0 and m > 1:
+        by = np.argsort(sign * key[lst[:m]], kind="mergesort")
+        lst[:m] = lst[:m][by]
     cnt = 0
     for t in range(m):
         u = lst[t]

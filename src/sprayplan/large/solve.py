@@ -5,8 +5,9 @@
 2. Each cut into sorties by the least total work + swaps (``_kernels/split_sparse.py``);
    the better split is the start.
 3. Target moves between sorties (relocate, swap, 2-opt*, 2-opt; ``_kernels/cvrp.py``),
-   then, until the stop fires, ruin-and-recreate around a random target followed by the
-   same local search, kept when the total work + swaps does not grow.
+   then, until the stop fires, ruin-and-recreate around a random target (reinserted in
+   random order, or along the rows or by distance to the base, either way) followed by
+   the same local search, kept when the total work + swaps does not grow.
 4. The sorties assigned to drones by the makespan scheduler (``sorties/schedule.py``),
    then single targets moved from the busiest drone's sorties to other drones' while
    that lowers the makespan (``balance.py``).
@@ -30,7 +31,7 @@ from ..solvers.base import Progress, ProgressEvent, Result, Stop
 from ..sorties.schedule import assign, loads
 from .balance import balanced
 from .costs import SparseCosts, sparse_costs
-from .strips import strip_order
+from .strips import row_direction, strip_order
 
 # the kernels, typed loosely: they take the solution's arrays splatted
 local_search: Any = cvrp.local_search
@@ -272,14 +273,19 @@ def search(mission: Mission, *, method: str, stop: Stop, seed: int,
     fresh = False  # a better total since the last schedule
     current, cur_value = best, value
     start_value, unplaced = value, 0
+    xy = np.asarray(mission.flight_points, dtype=np.float64)
+    along = np.ascontiguousarray(xy[1:, :2] @ row_direction(xy[1:, :2], np.asarray(sc.near)[:, 0]))
+    keys = (along, np.ascontiguousarray(np.hypot(*(xy[1:, :2] - xy[0, :2]).T)))
     while not stop(history[-1][1]):
         iteration += 1
         trial = current.copy()
         size = int(rng.integers(5, 41))
         if touched.shape[0] < size:
             touched = np.empty(size, dtype=np.int64)
+        way = int(rng.integers(0, 2 * len(keys) + 1))  # random, or by a key either way
         removed, back = ruin_recreate(int(rng.integers(0, 2**31 - 1)), size, n,
-                                      *trial.arrays(), *args, touched)
+                                      *trial.arrays(), *args, touched, keys[(way - 1) // 2],
+                                      0.0 if way == 0 else (1.0 if way % 2 else -1.0))
         if back < removed:
             unplaced += 1
             continue
