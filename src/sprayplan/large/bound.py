@@ -12,14 +12,19 @@ R's farthest target (horizontally ``far``), so its flight time is at least
 with x_first / x_land the least excess of any take-off / return leg. A leg out of target
 i to another target has excess at least xo_i: exact over i's neighbour list, and for the
 targets beyond it (all at least ``radius[i]`` away in 3D) a floor from the leg model
-(``far_floors``). ``far`` is at least any weighted mean over R of the targets' distances
-with weights summing to at most 1 per sortie: dose / tank (the tank) or (hold + least
-least leg to another target) / (limit - least take-off - least return + the largest such
-leg) (the battery): a Haimovich-Rinnooy Kan
-radial bound. Summed over sorties this bounds the total work W; with
-S >= max(litres / tank, W / limit) sorties the makespan is at least (W + (S - m) swap) / m.
-The plain degree bound (hold + least out-leg of every target + S least take-offs) is
-taken when larger.
+(``far_floors``). By degrees the legs between R's targets weigh more: each inner target
+meets two of them, at least its two least (xo_i, x2_i), each end one, so they sum to at
+least sum over R of (xo + x2) / 2 less half of x2 at both ends; with each end's own
+take-off / landing excess that is, over all sorties, sum (xo + x2) / 2 plus the S least
+(take-off excess - x2 / 2) and the S least (landing excess - x2 / 2). The sum over
+sorties of ``far`` is at least a Haimovich-Rinnooy Kan staircase over the targets by
+distance, with weights summing to at most 1 per sortie (``reach_of``): dose / tank (the
+tank) or a target's share of the work over the room a sortie that far leaves (the
+battery), the best of several such weights. So the total work W(S) of S sorties is
+bounded for every S, and the makespan is at least the least (W(S) + (S - m) swap) / m
+over the S that the tank (S tank >= litres), the battery (S limit >= W(S), and the
+weights' sums) and the targets (S <= n) allow. The plain degree bound (hold + least
+out-leg of every target + S least take-offs) is taken when larger.
 
 ``far_floors`` rests on one property of the leg model, which tests check on a grid: a
 leg's time does not drop when its horizontal length or its height change grows.
