@@ -294,7 +294,8 @@ def ruin_recreate(seed: int, size: int, n: int, succ: np.ndarray, pred: np.ndarr
     each again, in random order (``sign`` 0) or by ascending ``sign`` x ``key`` (say,
     along the rows: sequences rebuilt in their order), at its cheapest feasible place
     next to a neighbour, or into an empty sortie. The reinserted targets are written to
-    ``out``; returns (removed, reinserted): fewer reinserted means no empty sortie was left (the caller undoes it)."""
+    ``out``; returns (removed, reinserted): fewer reinserted means no empty sortie was
+    left (the caller undoes it)."""
     np.random.seed(seed)  # noqa: NPY002 (seeds numba's own generator)
     k = near.shape[1]
     r_count = rwork.shape[0]
