@@ -194,7 +194,8 @@ def sortie_bound(mission: Mission, k: int = 16) -> dict[str, float]:
     home = mission.leg_times(0, tgt, zero)  # return legs
     h0 = np.hypot(*(pts[1:, :2] - pts[0, :2]).T)
     scales = np.asarray(SCALES)
-    far_t, far_x = far_floors(mission, 0, radius, v1 * scales)
+    # finer floors where they add up over many targets; a few ms on small fields
+    far_t, far_x = far_floors(mission, 0, radius, v1 * scales, cells=min(3000, max(96, 4 * n)))
     hold = np.asarray(mission.hold_time)
     first = float(up.min())
     inter = np.minimum(leg.min(axis=1), far_t)  # least leg out of i to another target
