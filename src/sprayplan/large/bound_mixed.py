@@ -40,7 +40,7 @@ from .bound import far_floors
 from .costs import neighbour_times, top_speed
 
 K = 16
-CELLS = 768  # length cells of the far-leg floors (fine: long fields span many radii)
+CELLS = 768  # horizontal-length cells of the far-leg floors (fine: long fields span many radii)
 
 
 def _ceil(x: float) -> int:
@@ -52,8 +52,6 @@ def least_out(mission: Mission, k: int = K) -> tuple[np.ndarray, np.ndarray, np.
     leg) over the motion classes; flight seconds, (n,) each."""
     reps, _ = mission.motion_classes()
     n = mission.n
-    pts = np.asarray(mission.flight_points)
-    span = float(np.linalg.norm(np.ptp(pts[1:], axis=0))) if n > 1 else 0.0
     tgt = np.arange(1, n + 1)
     zero = np.zeros(n, dtype=np.int64)
     inter = np.full(n, np.inf)
@@ -62,7 +60,7 @@ def least_out(mission: Mission, k: int = K) -> tuple[np.ndarray, np.ndarray, np.
     for rep in reps:
         if n > 1:
             _near, radius, fwd, back = neighbour_times(mission, rep, k)
-            far_t, _ = far_floors(mission, rep, radius, span, np.asarray([1.0]))
+            far_t, _ = far_floors(mission, rep, radius, np.asarray([1.0]))
             inter = np.minimum(inter, np.minimum(np.minimum(fwd, back).min(axis=1), far_t))
         home = np.minimum(home, mission.leg_times(rep, tgt, zero))
         up = np.minimum(up, mission.leg_times(rep, zero, tgt))
@@ -100,10 +98,9 @@ def class_terms(mission: Mission, rep: int, k: int = K) -> Terms:
     inter = np.full(n, np.inf)
     xo = np.full(n, x_land)
     if n > 1:
-        span = float(np.linalg.norm(np.ptp(pts[1:], axis=0)))
         near, radius, fwd, back = neighbour_times(mission, rep, k)
         leg = np.minimum(fwd, back)
-        far_t, far_x = far_floors(mission, rep, radius, span, np.asarray([v1]), cells=CELLS)
+        far_t, far_x = far_floors(mission, rep, radius, np.asarray([v1]), cells=CELLS)
         inter = np.minimum(leg.min(axis=1), far_t)
         rows = np.repeat(np.arange(1, n + 1), near.shape[1])
         flat = np.hypot(*(pts[near.ravel() + 1, :2] - pts[rows, :2]).T).reshape(near.shape)

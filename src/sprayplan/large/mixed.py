@@ -442,11 +442,12 @@ def search(mission: Mission, *, method: str, stop: Stop, seed: int,
             values[t] = v
             continue
         trial = p.sol.copy()
+        no_key = np.zeros(n_t)  # reinsertion in random order
         size = min(int(rng.integers(5, 41)), n_t)
         if touched.shape[0] < size:
             touched = np.empty(size, dtype=np.int64)
         removed, back = ruin_recreate(int(rng.integers(0, 2**31 - 1)), size, n_t,
-                                      *trial.arrays(), *p.args(), touched)
+                                      *trial.arrays(), *p.args(), touched, no_key, 0.0)
         if back < removed:
             continue
         local_search(_around(touched[:back], p.near), 10 * size, n_t, *trial.arrays(),
