@@ -12,14 +12,19 @@ R's farthest target (horizontally ``far``), so its flight time is at least
 with x_first / x_land the least excess of any take-off / return leg. A leg out of target
 i to another target has excess at least xo_i: exact over i's neighbour list, and for the
 targets beyond it (all at least ``radius[i]`` away in 3D) a floor from the leg model
-(``far_floors``). ``far`` is at least any weighted mean over R of the targets' distances
-with weights summing to at most 1 per sortie: dose / tank (the tank) or (hold + least
-least leg to another target) / (limit - least take-off - least return + the largest such
-leg) (the battery): a Haimovich-Rinnooy Kan
-radial bound. Summed over sorties this bounds the total work W; with
-S >= max(litres / tank, W / limit) sorties the makespan is at least (W + (S - m) swap) / m.
-The plain degree bound (hold + least out-leg of every target + S least take-offs) is
-taken when larger.
+(``far_floors``). By degrees the legs between R's targets weigh more: each inner target
+meets two of them, at least its two least (xo_i, x2_i), each end one, so they sum to at
+least sum over R of (xo + x2) / 2 less half of x2 at both ends; with each end's own
+take-off / landing excess that is, over all sorties, sum (xo + x2) / 2 plus the S least
+(take-off excess - x2 / 2) and the S least (landing excess - x2 / 2). The sum over
+sorties of ``far`` is at least a Haimovich-Rinnooy Kan staircase over the targets by
+distance, with weights summing to at most 1 per sortie (``reach_of``): dose / tank (the
+tank) or a target's share of the work over the room a sortie that far leaves (the
+battery), the best of several such weights. So the total work W(S) of S sorties is
+bounded for every S, and the makespan is at least the least (W(S) + (S - m) swap) / m
+over the S that the tank (S tank >= litres), the battery (S limit >= W(S), and the
+weights' sums) and the targets (S <= n) allow. The plain degree bound (hold + least
+out-leg of every target + S least take-offs) is taken when larger.
 
 ``far_floors`` rests on one property of the leg model, which tests check on a grid: a
 leg's time does not drop when its horizontal length or its height change grows.
@@ -59,45 +64,53 @@ def _leg_model(mission: Mission, drone: int) -> Callable[..., np.ndarray] | None
     return paper
 
 
-def far_floors(mission: Mission, drone: int, radii: np.ndarray, longest: float,
-               v1: np.ndarray, cells: int = 96, angles: int = 24) -> tuple[np.ndarray, np.ndarray]:
+def far_floors(mission: Mission, drone: int, radii: np.ndarray, v1: np.ndarray,
+               cells: int = 3000, rises: int = 16) -> tuple[np.ndarray, np.ndarray]:
     """For each radius R, floors on the time (n,) and on the excess t - h / v (n, len(v1))
-    for each speed in ``v1``, of every leg between two targets at a 3D distance L in
-    [R, ``longest``].
+    for each speed in ``v1``, of every leg between two targets at a 3D distance of at
+    least R.
 
-    Lengths are cut geometrically and directions (elevation angle, up or down) evenly into
-    cells; in a cell [L0, L1] x [a0, a1] a leg is at least L0 cos a1 long horizontally (at
-    most L1 cos a0) and changes height by at least L0 sin a0, so (the model being monotone
-    in both) it takes at least f(L0 cos a1, L0 sin a0). Without a leg model (a height
-    model) the time floor is R / top speed and the excess floor 0."""
+    Such a leg's horizontal length h is at most the targets' horizontal diameter and its
+    height change dz at most their height range. Those ranges are cut into cells, h
+    geometrically and dz evenly; in a cell [h0, h1] x [z0, z1] a leg takes at least
+    f(h0, z0) (the model being monotone in both, climbing or descending), has an excess
+    of at least f(h0, z0) - h1 / v, and is at most hypot(h1, z1) long, so only the cells
+    at least R long count for R. Without a leg model (a height model) the time floor is
+    R / top speed and the excess floor 0."""
     radii = np.asarray(radii, dtype=np.float64)
     f = _leg_model(mission, drone)
     time_floor = radii / top_speed(mission, drone)
     v1 = np.atleast_1d(np.asarray(v1, dtype=np.float64))
     excess = np.zeros((radii.shape[0], v1.shape[0]))
+    pts = np.asarray(mission.flight_points[1:], dtype=np.float64)
     positive = radii[radii > 0]
-    if f is None or positive.size == 0 or longest <= 0:
+    if f is None or positive.size == 0 or pts.shape[0] < 2:
         return time_floor, excess
-    lo = float(positive.min())
-    hi = max(float(longest) * (1 + 1e-9), lo * (1 + 1e-6))
-    edges = np.geomspace(lo, hi, cells + 1)
-    a = np.linspace(0.0, 0.5 * math.pi, angles + 1)
-    l0 = edges[:-1, None]
-    h = l0 * np.cos(a[None, 1:])
-    h[:, -1] = 0.0  # a vertical leg has no horizontal part (cos(pi / 2) is not 0 in floats)
-    dz = l0 * np.sin(a[None, :-1])
-    zero = np.zeros_like(h)
-    t = np.minimum(f(h, dz, zero), f(h, zero, dz))  # climbing or descending
-    h_most = edges[1:, None] * np.cos(a[None, :-1])
-    cell_t = t.min(axis=1)
-    cell_x = (t[:, :, None] - h_most[:, :, None] / v1[None, None, :]).min(axis=1)
-    suffix_t = np.minimum.accumulate(cell_t[::-1])[::-1]  # legs at least edges[g] long
-    suffix_x = np.maximum(np.minimum.accumulate(cell_x[::-1], axis=0)[::-1], 0.0)
-    g = np.searchsorted(edges, radii, side="right") - 1  # the last edge <= R
-    ok = (radii > 0) & (g >= 0) & (radii <= hi)
-    gi = np.minimum(g[ok], cells - 1)
+    h_span = float(np.linalg.norm(np.ptp(pts[:, :2], axis=0))) * (1 + 1e-9) + 1e-9
+    z_span = float(np.ptp(pts[:, 2])) * (1 + 1e-9) + 1e-9
+    lo = min(float(positive.min()), h_span) * 1e-2
+    h_edges = np.concatenate([[0.0], np.geomspace(lo, max(h_span, lo * (1 + 1e-6)), cells)])
+    z_edges = np.linspace(0.0, z_span, rises + 1)
+    h0, z0 = np.meshgrid(h_edges[:-1], z_edges[:-1], indexing="ij")
+    h1, z1 = np.meshgrid(h_edges[1:], z_edges[1:], indexing="ij")
+    zero = np.zeros_like(h0)
+    t = np.minimum(f(h0, z0, zero), f(h0, zero, z0)).ravel()  # climbing or descending
+    t = np.where(np.isnan(t), 0.0, t)
+    x = t[:, None] - h1.ravel()[:, None] / v1[None, :]
+    longest = np.hypot(h1, z1).ravel()
+    order = np.argsort(longest, kind="stable")
+    longest = longest[order]
+    suffix_t = np.minimum.accumulate(t[order][::-1])[::-1]  # cells at least that long
+    suffix_x = np.maximum(np.minimum.accumulate(x[order][::-1], axis=0)[::-1], 0.0)
+    g = np.searchsorted(longest, radii, side="left")  # the first cell that long
+    ok = (radii > 0) & (g < longest.size)
+    gi = g[ok]
     time_floor[ok] = np.maximum(time_floor[ok], suffix_t[gi])
     excess[ok] = suffix_x[gi]
+    # no leg is longer than the longest cell: beyond it, nothing to bound (no such leg)
+    far = (radii > 0) & (g >= longest.size)
+    time_floor[far] = np.inf
+    excess[far] = np.inf
     return time_floor, excess
 
 
@@ -131,13 +144,40 @@ def _ceil(x: float) -> int:
 SCALES = (1.0, 1.25, 1.5, 2.0, 3.0, 5.0)  # speeds v / v1 tried in the decomposition
 
 
+def _smallest_sums(x: np.ndarray, n: int) -> np.ndarray:
+    """(n,): the sum of the s smallest of ``x`` for s = 1..n."""
+    return np.cumsum(np.sort(x))[:n]
+
+
+def _two_least(x: np.ndarray, floor: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Per row, the least and second least of ``x`` (n, k) and ``floor`` (every entry
+    beyond the row is at least ``floor``)."""
+    xs = np.sort(x, axis=1)
+    a = np.minimum(xs[:, 0], floor)
+    second = xs[:, 1] if xs.shape[1] > 1 else np.full(x.shape[0], np.inf)
+    b = np.maximum(np.minimum(second, floor), a)
+    return a, np.where(np.isfinite(b), b, a)  # no second leg: never an inner target
+
+
 def sortie_bound(mission: Mission, k: int = 16) -> dict[str, float]:
     """The parts of the bound (see the module doc) for a uniform fleet: ``total_work`` W,
-    ``sorties`` S, ``farthest`` (the hardest single target's sortie) and ``makespan``.
+    ``sorties`` S, ``farthest`` (the hardest single target's sortie), ``makespan``, and
+    its decomposition at the bound's S: ``hold``, ``ends`` (take-off and landing legs
+    beyond their radial part), ``between`` (legs between targets beyond theirs),
+    ``radial`` (the sum over sorties of far (1 / v + 1 / v2)), ``swaps`` and ``scale``
+    (the speed factor of that decomposition: legs between targets at ``scale`` v1, the
+    take-off and landing at ``ends_scale`` x their speed, the radial part ``kappa`` per
+    metre of far), ``by_degrees`` (1.0 when the legs' degree
+    count below gives it).
 
     The decomposition t = h / v + excess holds for any v at least the top horizontal
     speed; a higher v moves time from the radial part into the excess, so the bound is
-    the best over ``SCALES``."""
+    the best over ``SCALES``. The legs between a sortie's q targets are bounded two ways:
+    each target's least leg out (all but the last), or by degrees: the q - 2 inner
+    targets each meet two legs, at least their two least, and the two ends one (the
+    sortie's first and last targets then carry their own take-off / landing excess, the
+    S least of those over all targets for S sorties). W is a function of S; the bound is
+    the least makespan over every S that the battery, the tank and the targets allow."""
     d = mission.drones[0]
     n, m = mission.n, mission.m
     pts = np.asarray(mission.flight_points)
@@ -154,9 +194,9 @@ def sortie_bound(mission: Mission, k: int = 16) -> dict[str, float]:
     up = mission.leg_times(0, zero, tgt)  # take-off legs
     home = mission.leg_times(0, tgt, zero) - save_home  # return legs
     h0 = np.hypot(*(pts[1:, :2] - pts[0, :2]).T)
-    span = float(np.linalg.norm(np.ptp(pts[1:], axis=0)))
     scales = np.asarray(SCALES)
-    far_t, far_x = far_floors(mission, 0, radius, span, v1 * scales)
+    # finer floors where they add up over many targets; a few ms on small fields
+    far_t, far_x = far_floors(mission, 0, radius, v1 * scales, cells=min(3000, max(96, 4 * n)))
     far_t, far_x = far_t - save, np.maximum(far_x - save, 0.0)
     hold = np.asarray(mission.hold_time)
     first = float(up.min())
@@ -167,43 +207,88 @@ def sortie_bound(mission: Mission, k: int = 16) -> dict[str, float]:
     # a sortie works at least sum(hold + inter) - max inter + least take-off + least return
     room = None if limit is None else limit - first - float(home.min()) + float(inter.max())
     lim_w = (hold + inter) / room if room is not None and room > 0 else None
-    reach = max([reach_of(w, h0) for w in (tank_w, lim_w) if w is not None],
-                default=float(h0.max()))  # the sum over sorties of `far`, at least
-    need_w = 1
-    # (total over targets, per sortie) pairs; each is a valid bound on the flight work
-    parts: list[tuple[float, float]] = [
-        (float(inter.sum()), first + float(home.min()) - float(inter.max())),
-        (float(out_time.sum()), first)]
+    weights = [w for w in (tank_w, lim_w) if w is not None]
+    s_all = np.arange(1, n + 1, dtype=np.float64)  # every possible number of sorties
+    # per part: (total over targets, [per S: the sortie ends' part], scale index, radial?,
+    # [per S: the take-off and landing legs' own part, for the decomposition])
+    ends = s_all * (first + float(home.min()))
+    parts: list[tuple[float, np.ndarray, int, bool, np.ndarray]] = [
+        (float(inter.sum()), s_all * (first + float(home.min()) - float(inter.max())), -1,
+         False, ends),
+        (float(out_time.sum()), s_all * first, -1, False, s_all * first)]
+    xf1, xl1 = up - h0 / v1, home - h0 / v2  # take-off / landing excess at their speeds
+    kap = 1.0 / (v1 * scales) + 1.0 / (v2 * scales)
+    # the ends at their own speeds, the legs between at v1 sc: out and back to `far` each
+    # at the faster of the speeds on its way
+    kap_mixed = 1.0 / (v1 * scales) + 1.0 / np.maximum(v1 * scales, v2)
     for c, sc in enumerate(scales):
-        xo = np.maximum(np.minimum((leg - flat / (v1 * sc)).min(axis=1), far_x[:, c]), 0.0)
-        x_first = max(float((up - h0 / (v1 * sc)).min()), 0.0)
-        x_land = max(float((home - h0 / (v2 * sc)).min()), 0.0)
+        xo, x2 = _two_least(leg - flat / (v1 * sc), far_x[:, c])
+        xo, x2 = np.maximum(xo, 0.0), np.maximum(x2, 0.0)
+        xf = up - h0 / (v1 * sc)  # take-off / landing excess per target
+        xl = home - h0 / (v2 * sc)
+        x_first = max(float(xf.min()), 0.0)
+        x_land = max(float(xl.min()), 0.0)
         kappa = 1.0 / (v1 * sc) + 1.0 / (v2 * sc)
-        r = reach
+        pair = 0.5 * (xo + x2)  # by degrees: a target's share of its legs
+        ef, el = xf - 0.5 * x2, xl - 0.5 * x2
         if limit is not None:
             # a sortie holding i works at least sum(hold + xo) - max xo + x_first + x_land
             # + h_i kappa, so sum over it of (hold + xo) / room_i is at most 1
-            room = limit - x_first - x_land + float(xo.max()) - h0 * kappa
-            if room.min() > 0:
-                w = (hold + xo) / room
-                need_w = max(need_w, _ceil(float(w.sum())))
-                r = max(r, reach_of(w, h0))
-        radial = r * kappa
+            rm = limit - x_first - x_land + float(xo.max()) - h0 * kappa
+            if rm.min() > 0:
+                weights.append((hold + xo) / rm)
+            # by degrees: sum(hold + pair) + least ef + least el + h_i kappa
+            rm = limit - float(ef.min()) - float(el.min()) - h0 * kappa
+            if rm.min() > 0:
+                weights.append((hold + pair) / rm)
+            rm = limit - float((xf1 - 0.5 * x2).min()) - float((xl1 - 0.5 * x2).min()) \
+                - h0 * float(kap_mixed[c])
+            if rm.min() > 0:
+                weights.append((hold + pair) / rm)
         # the legs out of R's targets: each at least xo_i, but the last is the return
         # (at least x_land): sum xo - max xo + x_land, or sum min(xo_i, x_land)
-        parts.append((float(xo.sum()) + radial, x_first + x_land - float(xo.max())))
-        parts.append((float(np.minimum(xo, x_land).sum()) + radial, x_first))
-    need = max(need_w, _ceil(mission.total_dose / d.tank) if d.tank else 1)
-    work = 0.0
-    for _ in range(3):  # S and W bound each other
-        work = float(hold.sum()) + max(a + need * b for a, b in parts)
-        if limit is not None and limit > 0:
-            need = max(need, _ceil(work / limit))
+        ends = s_all * (x_first + x_land)
+        parts.append((float(xo.sum()), s_all * (x_first + x_land - float(xo.max())), c, True,
+                      ends))
+        parts.append((float(np.minimum(xo, x_land).sum()), s_all * x_first, c, True,
+                      s_all * x_first))
+        parts.append((float(pair.sum()), _smallest_sums(ef, n) + _smallest_sums(el, n), c,
+                      True, _smallest_sums(xf, n) + _smallest_sums(xl, n)))
+        parts.append((float(pair.sum()), _smallest_sums(xf1 - 0.5 * x2, n)
+                      + _smallest_sums(xl1 - 0.5 * x2, n), len(scales) + c, True,
+                      _smallest_sums(xf1, n) + _smallest_sums(xl1, n)))
+    # the sum over sorties of `far`, at least (every weight family sums to <= 1 a sortie)
+    reach = max([reach_of(w, h0) for w in weights], default=float(h0.max()))
+    need = max([_ceil(float(w.sum())) for w in weights], default=1)
+    if d.tank:
+        need = max(need, _ceil(mission.total_dose / d.tank))
+    kap = np.concatenate([kap, kap_mixed])  # index c: scale c; len(scales) + c: mixed
+    works = np.stack([a + e + (reach * kap[c] if radial else 0.0)
+                      for a, e, c, radial, _ in parts]) + float(hold.sum())
+    win = np.argmax(works, axis=0)
+    work = works[win, np.arange(n)]
+    ok = s_all >= need
+    if limit is not None and limit > 0:
+        ok &= s_all * limit * (1 + 1e-12) >= work  # S sorties hold all the work
     farthest = float((hold + up + home).max()) if mission.heights is None and \
         not d.flies_vehicle else float((hold + h0 * (1.0 / v1 + 1.0 / v2)).max())
-    makespan = max((work + max(0, need - m) * d.swap_time) / m, farthest)
-    return {"total_work": float(work), "sorties": float(need), "farthest": float(farthest),
-            "makespan": float(makespan)}
+    swaps = np.maximum(0.0, s_all - m) * d.swap_time
+    if not ok.any():  # no S fits: the limits themselves are infeasible; the least S then
+        ok[-1] = True
+    span = np.where(ok, (work + swaps) / m, np.inf)
+    s = int(np.argmin(span))
+    makespan = max(float(span[s]), farthest)
+    _, _, c, radial, pure = parts[int(win[s])]
+    by_degrees = float(int(win[s]) >= 2 and (int(win[s]) - 2) % 4 >= 2)
+    sc = float(scales[c % len(scales)]) if c >= 0 else 0.0
+    ends_scale = sc if c < len(scales) else 1.0
+    rad = reach * float(kap[c]) if radial else 0.0
+    between = float(work[s]) - float(hold.sum()) - rad - float(pure[s])
+    return {"total_work": float(work[s]), "sorties": float(s + 1), "farthest": farthest,
+            "makespan": makespan, "hold": float(hold.sum()), "ends": float(pure[s]),
+            "between": between, "radial": rad, "swaps": float(swaps[s]), "scale": sc,
+            "ends_scale": ends_scale, "kappa": float(kap[c]) if radial else 0.0,
+            "by_degrees": by_degrees}
 
 
 def large_lower_bound(mission: Mission) -> float:
