@@ -9,6 +9,8 @@ import math
 
 import numpy as np
 import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
 
 import sprayplan.large as large
 from sprayplan import motion as vehicle_motion
@@ -158,7 +160,9 @@ def test_ruin_and_recreate_keeps_every_target_once(seed):
     mis = field(50, 4 + seed, motion="vehicle", endurance=160.0)
     sol, args, _ = _solution(mis, 6, seed)
     out = np.empty(12, dtype=np.int64)
-    removed, back = ruin_recreate(seed, 12, mis.n, *sol.arrays(), *args, out)
+    key = np.asarray(mis.flight_points[1:, 0], dtype=np.float64)
+    removed, back = ruin_recreate(seed, 12, mis.n, *sol.arrays(), *args, out, key,
+                                  float(seed % 3 - 1))
     assert removed == back > 0
     _check(mis, sol, args)
 
@@ -269,6 +273,58 @@ def test_sortie_bound_never_exceeds_the_optimum(seed, motion, extra, heights):
     assert got["makespan"] > 0
 
 
+def rows_field(n: int, seed: int, motion: str, m: int, gap: float, spread: float) -> Mission:
+    """Targets in short rows ``gap`` apart, a block ``spread`` m from the base (so legs
+    between targets and the take-off / landing legs both matter to the bound)."""
+    rng = np.random.default_rng(seed)
+    i = np.arange(n)
+    pts = np.column_stack([(i % 3) * gap + rng.normal(0, 0.3, n),
+                           spread + (i // 3) * 2.5 * gap + rng.normal(0, 0.3, n),
+                           rng.uniform(0, 3, n)])
+    d = Drone(speed=4.0, endurance=float(rng.uniform(60, 160)) + 4 * spread / 4.0,
+              tank=float(rng.uniform(1.0, 2.5)), swap_time=float(rng.uniform(0, 20)),
+              motion=motion)
+    return Mission.build([0, 0, 0], pts, drones=[d] * m, spray_time=rng.uniform(0, 4, n),
+                         dose=rng.uniform(0.2, 0.8, n))
+
+
+@settings(max_examples=40, deadline=None)
+@given(n=st.integers(2, 6), seed=st.integers(0, 10**6), m=st.integers(1, 2),
+       motion=st.sampled_from(["paper", "vehicle"]), gap=st.floats(0.5, 8.0),
+       spread=st.floats(0.0, 60.0), k=st.integers(1, 4))
+def test_sortie_bound_stays_below_the_optimum_on_rows(n, seed, m, motion, gap, spread, k):
+    """Any neighbour-list size, rows near or far: never above the brute-force optimum."""
+    mis = rows_field(n, seed, motion, m, gap, spread)
+    try:
+        mis.check_feasible()
+    except Exception:
+        return
+    opt = _optimum(mis)
+    if not math.isfinite(opt):
+        return
+    got = sortie_bound(mis, k=k)
+    assert 0 < got["makespan"] <= opt * (1 + 1e-9)
+    parts = ("hold", "ends", "between", "radial", "swaps")
+    assert sum(got[p] for p in parts) == pytest.approx(got["total_work"] + got["swaps"])
+
+
+def test_sortie_bound_by_degrees_binds_below_the_optimum():
+    """Vehicle-model rows (stops make every leg between targets cost): the degree count
+    of those legs is the part that binds on some fields, and stays below the optimum."""
+    won = 0
+    for seed in range(12):
+        mis = rows_field(6, 500 + seed, "vehicle", 1 + seed % 2, 3.0, 30.0)
+        try:
+            mis.check_feasible()
+        except Exception:
+            continue
+        opt = _optimum(mis)
+        got = sortie_bound(mis, k=3)
+        assert got["makespan"] <= opt * (1 + 1e-9)
+        won += got["by_degrees"] > 0
+    assert won > 0
+
+
 @pytest.mark.parametrize("straight", [True, False])
 def test_vehicle_leg_times_grow_with_length_and_height_change(straight):
     """The property ``far_floors`` rests on, on a grid."""
@@ -298,3 +354,103 @@ def test_solve_takes_the_sparse_path_without_a_dense_matrix(monkeypatch):
     assert plans[0].lower_bound is not None
     assert plans[0].metrics.makespan >= plans[0].lower_bound
     assert sum(len(r.sorties) for r in plans[0].routes) > 3
+
+
+def _nearest(xy: np.ndarray) -> np.ndarray:
+    from scipy.spatial import cKDTree
+
+    return cKDTree(xy).query(xy, k=2)[1][:, 1].astype(np.int64)
+
+
+@pytest.mark.parametrize("angle", [0.0, 0.4, 1.3, -2.0])
+def test_strip_order_flies_each_row_end_to_end(angle):
+    from sprayplan.large.strips import row_direction, strip_order
+
+    rng = np.random.default_rng(7)
+    rows, per = 5, 9
+    r, c = np.meshgrid(np.arange(rows), np.arange(per), indexing="ij")
+    local = np.column_stack([c.ravel() * 2.0, r.ravel() * 4.5]) + rng.normal(0, 0.05, (45, 2))
+    rot = np.array([[np.cos(angle), -np.sin(angle)], [np.sin(angle), np.cos(angle)]])
+    xy = local @ rot.T
+    near = _nearest(xy)
+    assert abs(abs(float(row_direction(xy, near) @ rot[:, 0])) - 1.0) < 1e-3
+    start = np.array([8.0, -10.0]) @ rot.T  # beside row 0
+    order = strip_order(xy, near, start)
+    assert sorted(order.tolist()) == list(range(45))
+    row_of = r.ravel()[order]
+    assert row_of.tolist() == sorted(row_of.tolist())  # row by row from the start's side
+    col_of = c.ravel()[order]
+    for k in range(rows):
+        cols = col_of[row_of == k]
+        assert np.all(np.abs(np.diff(cols)) == 1)  # each row end to end
+    ends = [col_of[row_of == k] for k in range(rows)]
+    for a, b in zip(ends[:-1], ends[1:]):
+        assert a[-1] == b[0]  # boustrophedon: the next row starts where this one ended
+
+
+@settings(max_examples=30, deadline=None)
+@given(n=st.integers(2, 60), seed=st.integers(0, 10**6))
+def test_strip_order_is_a_permutation(n, seed):
+    from sprayplan.large.strips import strip_order
+
+    rng = np.random.default_rng(seed)
+    xy = rng.uniform(-30, 30, (n, 2))
+    if seed % 3 == 0:
+        xy[: n // 2] = xy[0]  # duplicates
+    order = strip_order(xy, _nearest(xy), rng.uniform(-40, 40, 2))
+    assert sorted(order.tolist()) == list(range(n))
+
+
+@pytest.mark.parametrize("seed", range(4))
+@pytest.mark.parametrize("motion", ["paper", "vehicle"])
+def test_best_relocation_matches_its_twin(seed, motion):
+    from sprayplan._kernels.balance import best_relocation
+
+    mis = field(30, 40 + seed, motion=motion, endurance=260.0, tank=4.0)
+    sol, args, _ = _solution(mis, 6, seed)
+    dose, near, ncost, base, limit, tank, swap, rtol = args
+    sorties = [s for s in sol.sorties()]
+    routes = [int(sol.route[s[0]]) for s in sorties]
+    m = 3
+    drone_of = np.full(len(sol.rwork), -1, dtype=np.int64)
+    for i, r in enumerate(routes):
+        drone_of[r] = i % m
+    load = np.zeros(m)
+    for i, r in enumerate(routes):
+        load[i % m] += sol.rwork[r] + (swap if i >= m else 0.0)
+    top = int(np.argmax(load))
+    cands = np.asarray([t for s, r in zip(sorties, routes) if drone_of[r] == top for t in s],
+                       dtype=np.int64)
+    span, u, a, _b = best_relocation(cands, top, drone_of, load, mis.n, sol.succ, sol.pred,
+                                    sol.route, sol.legc, sol.rwork, sol.rload, sol.rsize,
+                                    dose, near, ncost, base, limit, tank, rtol)
+    twin = ref.best_relocation(sorties, [int(drone_of[r]) for r in routes], near.tolist(),
+                               ncost.tolist(), base, dose, limit, tank, swap, top)
+    if twin[1] is None:
+        assert u == -1 and span == math.inf
+    else:
+        assert span == pytest.approx(twin[0], rel=1e-9)
+        assert drone_of[sol.route[u]] == top and drone_of[sol.route[a]] != top
+
+
+@pytest.mark.parametrize("seed", [1, 2])
+def test_balanced_lowers_the_schedule_and_keeps_every_target(seed):
+    from sprayplan.large.balance import balanced
+    from sprayplan.large.solve import fleet_limits, schedule
+
+    mis = field(60, 70 + seed, motion="vehicle", m=3, endurance=200.0, tank=4.0)
+    sol, args, _ = _solution(mis, 6, seed)
+    dose, near, ncost, base, limit, tank, swap, rtol = args
+    lim = fleet_limits(mis)
+    before = schedule(sol, 3, lim)[0]
+    span, per_drone = balanced(sol, 3, swap, limit, tank, dose, near, ncost, base, rtol)
+    assert span < before - 1.0  # these fields leave a drone idle after the schedule
+    assert sorted(t for d in per_drone for s in d for t in s) == list(range(mis.n))
+    _check(mis, sol, args)
+    dense = mis.cost_matrix(0)
+    works = []
+    for d in per_drone:
+        w = sum(float(sum(dense[a, b] for a, b in zip([0, *(t + 1 for t in s)],
+                                                       [*(t + 1 for t in s), 0]))) for s in d)
+        works.append(w + swap * max(0, len(d) - 1))
+    assert max(works) == pytest.approx(span, rel=1e-9)

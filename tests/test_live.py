@@ -97,7 +97,8 @@ def _assert_every_tree_once(plan: Plan, mc: MissionControl, vs: list[VehicleReco
     phys = _physical(vs)
     assert sorted(phys) == list(range(n)) and max(phys.values()) == 1, phys
     assert sorted(mc.sprays) == list(range(n)) and not mc.doubled
-    rep = check_history(h, tol=1e-3)  # type: ignore[arg-type]
+    # times come in whole milliseconds (time_boot_ms): a duration is good to 1 ms each end
+    rep = check_history(h, tol=2e-3)  # type: ignore[arg-type]
     assert rep.ok, rep.violations[:5]
     assert not rep.lost and not rep.doubled
     for v in vs:  # no landing below the reserve, by the emulator's own battery
@@ -223,7 +224,8 @@ def test_cli_flies_against_the_emulator(plan: Plan, tmp_path: Path,
     clock = ScaledClock(SCALE)
     ports = _ports(m.m)
     faults = [Faults(crash_at=50.0 if k == 0 else None) for k in range(m.m)]
-    args = ["fly", str(f), "--auto", "--time-scale", str(SCALE), "--out", str(tmp_path)]
+    args = ["fly", str(f), "--auto", "--time-scale", str(SCALE), "--out", str(tmp_path),
+            "--link-timeout", "30"]
     for k, p in enumerate(ports):
         args += ["--vehicle", f"{k + 1}=udp:127.0.0.1:{p}"]
     with EmulatorProcess(m, ports, clock, faults):
@@ -274,18 +276,19 @@ def test_a_replanned_mission_failing_the_clearance_check_is_never_uploaded(
     them fails it (for a drone in the air the crowns are taken as 50 m wide, which no leg
     clears), so none is uploaded in the air; the drones finish their sorties as uploaded and
     what they leave is flown from the base."""
-    from sprayplan.live import control
+    from sprayplan.live import control, holdup
 
     real = control.base_sortie
 
     def strict(mission: Mission, drone: int, targets: list[int], options: ExportOptions):
-        airborne = mc_box and mc_box[0].drones[drone].phase == "air"
+        airborne = mc_box and mc_box[0].drones[drone].phase in ("air", "hold")
         if airborne:
             options = ExportOptions(crown_radius=50.0, crown_margin=options.crown_margin)
         return real(mission, drone, targets, options)
 
     mc_box: list[MissionControl] = []
     monkeypatch.setattr(control, "base_sortie", strict)
+    monkeypatch.setattr(holdup, "base_sortie", strict)
     real_init = MissionControl.__init__
 
     def init(self: MissionControl, *a: object, **k: object) -> None:
