@@ -38,7 +38,7 @@ import logging
 import math
 import queue
 import time
-from collections.abc import Callable
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -376,17 +376,22 @@ class MissionControl:
         if up is None:
             return 0.0
         rest = [x for x in up.targets if x not in self.sprays]
-        tm = self.mission.time_matrix(st.k)
         nodes = [x + 1 for x in rest] + [0]
         a = st.node
         if a is None:
             first = float(self.mission.drones[st.k].travel_time(st.point, self.fp[nodes[0]]))
             need = first - (t - st.leg_t0)
+            legs = self.mission.route_leg_times(st.k, nodes)  # as flown: real turns
         else:
-            need = float(tm[a, nodes[0]]) - (t - st.leg_t0)
+            flown = up.targets[:st.next_idx]
+            heading = self.mission.turn_extra(st.k, [0, *(x + 1 for x in flown)])[1] \
+                if a == (flown[-1] + 1 if flown else 0) else None
+            legs = self.mission.route_leg_times(st.k, [a, *nodes], heading)
+            need = float(legs[0]) - (t - st.leg_t0)
+            legs = legs[1:]
         need = max(need, 0.0)
         for i, x in enumerate(rest):
-            need += float(self.tau[x]) + float(tm[x + 1, nodes[i + 1]])
+            need += float(self.tau[x]) + float(legs[i])
         return need
 
     def _battery(self, st: _Drone, t: float) -> tuple[float, bool]:
@@ -422,7 +427,7 @@ class MissionControl:
         cm = self._commit(st, t)
         if cm is not None and st.upload is not None:
             i, done = cm
-            home = float(self.mission.time_matrix(st.k)[st.upload.targets[i] + 1, 0])
+            home = float(self._legs(st.k, st.upload.targets[:i + 1])[-1])
             if have >= (done - t) + home + fv.reserve(d):
                 self._low[st.k] = i
                 self.note(t, "battery", st.k, f"drone {st.k + 1}: {why}; it goes home after "
@@ -585,6 +590,11 @@ class MissionControl:
         self.note(t, "launch", st.k, f"drone {st.k + 1} armed and started: sortie of "
                   f"{len(targets)} trees, {self._sortie_time(st.k, targets):.0f} s planned")
 
+    def _legs(self, k: int, targets: Sequence[int]) -> np.ndarray:
+        """Leg times of the mission base, ``targets``, base as flown (real turns): leg i
+        flies to targets[i], the last one home."""
+        return self.mission.route_leg_times(k, [0, *(x + 1 for x in targets), 0])
+
     def _sortie_time(self, k: int, targets: list[int]) -> float:
         nodes = [0, *(x + 1 for x in targets), 0]  # the route's time, real turns included
         return float(self.mission.route_leg_times(k, nodes).sum()
@@ -621,6 +631,7 @@ class MissionControl:
         if up is None:
             return None
         tm = self.mission.time_matrix(st.k)
+        legs = self._legs(st.k, up.targets)  # as flown: the real turn at each stop
         margin = max(2.0, COMMIT_WALL * self.clock.scale,
                      COMMIT_SLACK * max(self._took[-8:], default=0.0))
         if st.hold is not None or st.arrived is not None:
@@ -632,12 +643,14 @@ class MissionControl:
             if i >= len(up.targets):
                 return None
             x = up.targets[i]
-            done = st.leg_t0 + float(tm[st.node, x + 1]) + float(self.tau[x])
+            prev = up.targets[i - 1] + 1 if i else 0
+            leg = legs[i] if st.node == prev else tm[st.node, x + 1]
+            done = st.leg_t0 + float(leg) + float(self.tau[x])
         while done - t < margin:
             if i + 1 >= len(up.targets):
                 return None
-            a, i = up.targets[i], i + 1
-            done += float(tm[a + 1, up.targets[i] + 1]) + float(self.tau[up.targets[i]])
+            i += 1
+            done += float(legs[i]) + float(self.tau[up.targets[i]])
         return i, done
 
     def replan(self, why: str) -> None:
@@ -690,15 +703,14 @@ class MissionControl:
             if cm is not None and st.upload is not None and st.k in self._low:
                 i, done = cm  # low battery: home after the tree chosen then, then a swap
                 j = self._low[st.k]
-                tm_k = m.time_matrix(st.k)
+                legs = self._legs(st.k, st.upload.targets)
                 while i > j:  # the decision's take-over point, not a later one
-                    a, b2 = st.upload.targets[i - 1], st.upload.targets[i]
-                    done -= float(tm_k[a + 1, b2 + 1]) + float(self.tau[b2])
+                    done -= float(legs[i]) + float(self.tau[st.upload.targets[i]])
                     i -= 1
                 kept = list(st.upload.targets[:i + 1])
                 busy.update(x for x in kept if x not in self.sprays)
                 keep[st.k] = (kept, i)
-                ready = done + float(m.time_matrix(st.k)[kept[-1] + 1, 0]) + fv.swap_time(d)
+                ready = done + float(self._legs(st.k, kept)[-1]) + fv.swap_time(d)
                 self._low.pop(st.k, None)
                 lows.add(st.k)
                 starts.append(Start(st.k, ready, 0, self.fp[0].copy(), e, c, 1.0,
@@ -718,8 +730,10 @@ class MissionControl:
                 tank = st.tank - float(sum(self.dose[x] for x in fresh))
                 node = kept[-1] + 1
                 keep[st.k] = (kept, i)
+                heading = m.turn_extra(st.k, [0, *(x + 1 for x in kept)])[1]
                 starts.append(Start(st.k, done, node, self.fp[node].copy(), b, tank, 1.0,
-                                    [x for x in planned if x not in busy], done))
+                                    [x for x in planned if x not in busy], done,
+                                    heading=heading))
                 continue
             if st.phase == "air":  # it finishes its sortie as uploaded, then swaps
                 busy.update(x for x in (st.upload.targets if st.upload else ())
