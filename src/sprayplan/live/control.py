@@ -13,15 +13,18 @@ simulator's ``Segment``), and takes decisions, each logged with its reason:
   operator's ``fail k`` → the drone's unsprayed trees go to the others (re-plan);
 - **battery**: a drone whose measured battery is below what the rest of its sortie needs
   under the motion model plus its reserve is sent home (RTL) and the plan is redone;
-- **re-plan** (sim/replan.py, open starts): a drone in the air keeps its mission up to a
+- **re-plan** (sim/replan.py, open starts): by default (``upload="splice"``, which measured
+  safer in the 200-scenario campaign) a drone in the air keeps its mission up to a
   take-over tree whose spray ends at least ``COMMIT_WALL`` wall seconds (at the clock's
-  speed) ahead, or twice the slowest recent upload by the vehicle's clock; its new
-  mission is the exporter's sortie over the trees it keeps and its new ones
-  (clearance-checked), so it repeats every item up to that tree's sprayer-off item exactly
-  and only replaces what comes after. The new missions of all drones in the air are
-  uploaded and read back at once (link.upload_verified_all) while they fly the items the
-  two missions share; a drone whose vehicle had already gone past them is sent home. Drones
-  at the base get their new sorties at their next launch.
+  speed) ahead, or twice the slowest recent upload by the vehicle's clock; its new mission
+  repeats every item up to that tree's sprayer-off item exactly and is uploaded while it
+  flies the items the two missions share; a drone whose vehicle had already gone past them
+  is sent home. With ``upload="hold"`` (holdup.py) every drone in the air with a tree ahead
+  is stopped (BRAKE), the trees are re-planned, the new missions uploaded and read back at
+  once, and each drone resumed (current item, AUTO) on the leg it stopped on: a mission goes
+  to a vehicle only while it holds. Either way the new mission is the exporter's sortie
+  over the trees it keeps and its new ones (clearance-checked). Drones at the base get
+  their new sorties at their next launch.
 
 Ground truth: a tree counts as sprayed when the vehicle reported its hold waypoint reached
 with the sprayer output on (SERVO_OUTPUT_RAW, or the DO_SPRAYER pattern when no servo is
@@ -52,6 +55,7 @@ from ._mav import ML
 from .clock import ScaledClock
 from .emulator import COPTER_MODES
 from .feed import LiveFeed
+from .holdup import hold_allowance, leg_index, replan_hold
 from .link import Link, LinkError, upload_verified_all
 from .sorties import Upload, base_sortie
 
@@ -81,8 +85,11 @@ class FlyOptions:
     landed_alt: float = 1.0
     connect_timeout: float = 10.0
     max_time: float = math.inf  # give up after this long (controller seconds)
+    upload: str = "splice"  # in flight: "splice" (see module doc) or "hold" (stop, upload, resume)
 
     def __post_init__(self) -> None:
+        if self.upload not in ("hold", "splice"):
+            raise ValueError(f"upload must be 'hold' or 'splice', got {self.upload!r}")
         for name in ("link_timeout", "home_tolerance", "budget", "connect_timeout"):
             if not getattr(self, name) > 0:
                 raise ValueError(f"{name} must be > 0")
@@ -94,7 +101,7 @@ class _Drone:
     link: Link
     queue: list[list[int]]
     alive: bool = True
-    phase: str = "ground"  # ground, air (on a sortie), hold (loitering), home (RTL), failed
+    phase: str = "ground"  # ground, air (on a sortie), hold (stopped for an upload), home (RTL), failed
     upload: Upload | None = None
     node: int | None = 0  # where the current leg began (None: a point in the air)
     point: np.ndarray = field(default_factory=lambda: np.zeros(3))
@@ -168,6 +175,8 @@ class MissionControl:
         self._draining = False
         self._low: dict[int, int] = {}  # drone -> index of the tree to come home after
         self._took: list[float] = []  # vehicle seconds from decision to accepted upload
+        self._holds: list[float] = []  # vehicle seconds each hold lasted
+        self.mode_rtts: list[float] = []  # wall seconds from a BRAKE sent to its ack
 
     # record ---------------------------------------------------------------------------
     def note(self, t: float, kind: str, drone: int | None, message: str, **extra: Any) -> None:
@@ -202,6 +211,11 @@ class MissionControl:
 
     def _cut(self, st: _Drone, t: float) -> np.ndarray:
         """End the leg in progress at t where the drone is; a spray in progress is aborted."""
+        if st.phase == "hold":  # holding since leg_t0, at rest where it stopped
+            self._seg(st, "hold", st.leg_t0, max(t, st.leg_t0), st.point, st.point, st.node,
+                      st.node)
+            st.leg_t0 = max(t, st.leg_t0)
+            return st.point.copy()
         p = self._position(st)
         if st.hold is not None or st.arrived is not None:
             x, t_arr = (st.hold[0], st.hold[2]) if st.hold is not None else st.arrived  # type: ignore[misc]
@@ -287,7 +301,7 @@ class MissionControl:
                 st.leg_t0 = t
         elif kind == "HEARTBEAT" and msg.type != ML.MAV_TYPE_GCS:
             armed = bool(msg.base_mode & ML.MAV_MODE_FLAG_SAFETY_ARMED)
-            if not armed and st.phase in ("air", "home"):
+            if not armed and st.phase in ("air", "home", "hold"):
                 rel = st.relative_alt
                 if rel is not None and rel < self.opt.landed_alt:
                     self._landed(st, t)
@@ -402,6 +416,9 @@ class MissionControl:
             return
         why = (f"battery {pct}% ({have:.0f} s) is below the {need:.0f} s the rest of its "
                "sortie and the reserve need")
+        if self.opt.upload == "hold":
+            self._low_hold(st, t, have, why)
+            return
         cm = self._commit(st, t)
         if cm is not None and st.upload is not None:
             i, done = cm
@@ -417,6 +434,33 @@ class MissionControl:
         else:
             why += f"; not enough to finish up to its next take-over point ({cm[1] - t:.0f} s) and fly home"
         self._home(st, t, why)
+        self._pending.append(f"drone {st.k + 1} low battery")
+
+    def _low_hold(self, st: _Drone, t: float, have: float, why: str) -> None:
+        """Low battery, hold mode: home after the tree of the leg it flies when the battery
+        covers that tree, a hold, the flight home and the reserve; else RTL now."""
+        d = self.mission.drones[st.k]
+        i = leg_index(st)
+        up = st.upload
+        if i is not None and up is not None:
+            x = up.targets[i]
+            tm = self.mission.time_matrix(st.k)
+            if st.hold is not None or st.arrived is not None:
+                y, t_arr = (st.hold[0], st.hold[2]) if st.hold is not None \
+                    else st.arrived  # type: ignore[misc]
+                done = t_arr + float(self.tau[y]) + float(tm[y + 1, x + 1])
+            elif st.node is not None:
+                done = st.leg_t0 + float(tm[st.node, x + 1])
+            else:
+                done = st.leg_t0 + float(d.travel_time(st.point, self.fp[x + 1]))
+            done += float(self.tau[x])
+            if have >= (done - t) + hold_allowance(self) + float(tm[x + 1, 0]) + fv.reserve(d):
+                self._low[st.k] = i
+                self.note(t, "battery", st.k, f"drone {st.k + 1}: {why}; it goes home after "
+                          f"{self.mission.label(x)}")
+                self._pending.append(f"drone {st.k + 1} low battery")
+                return
+        self._home(st, t, why + "; not enough to finish the tree it flies to and fly home")
         self._pending.append(f"drone {st.k + 1} low battery")
 
     def _check_battery_spraying(self, st: _Drone, t: float) -> None:
@@ -467,8 +511,8 @@ class MissionControl:
                     retries: int | None = None, timeout: float | None = None) -> list[bool]:
         """Upload and verify each drone's mission, all vehicles at once, up to ``retries``
         attempts each (default the options'), each protocol step waiting up to ``timeout``
-        wall seconds (default the link's); True where the vehicle holds exactly that
-        mission."""
+        seconds of the vehicle's time (default the link's); True where the vehicle holds
+        exactly that mission."""
         ok = [False] * len(jobs)
         todo = list(range(len(jobs)))
         tries = self.opt.retries if retries is None else retries
@@ -606,8 +650,9 @@ class MissionControl:
         wall0 = time.perf_counter()
         self._pending.clear()  # what happens from here on calls for another re-plan
         forced: set[int] = set()
+        once = replan_hold if self.opt.upload == "hold" else MissionControl._replan_once
         for _ in range(3):
-            if self._replan_once(why, forced, wall0):
+            if once(self, why, forced, wall0):
                 break
 
     def _replan_once(self, why: str, forced: set[int], wall0: float) -> bool:
@@ -720,7 +765,7 @@ class MissionControl:
         # in flight one attempt, each step at most twice the commit time: beyond it the
         # take-over point is gone, and a vehicle that slow is treated as lost
         verified_all = self._upload_all([(st, up) for st, up, _, _ in jobs], t, retries=1,
-                                        timeout=2.0 * COMMIT_WALL)
+                                        timeout=2.0 * COMMIT_WALL * self.clock.scale)
         for (st, up, old, end), verified in zip(jobs, verified_all, strict=True):
             if not verified:
                 # what it did on the items both missions share counts (a spray missed here
@@ -871,7 +916,9 @@ class MissionControl:
             if others:
                 silent = min(silent, max(others) - st.link.vehicle_time())
             if silent > self.opt.link_timeout:
-                self.fail(st.k, f"link silent for {silent:.1f} s")
+                self._drain(st)  # what it reported before it went silent counts
+                if st.alive:
+                    self.fail(st.k, f"link silent for {silent:.1f} s")
 
     def _done(self) -> bool:
         alive = [s for s in self.drones if s.alive]

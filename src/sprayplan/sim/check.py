@@ -17,6 +17,9 @@ Guarantees checked:
   history ends in the air failed at that moment;
 - a leg from a node starts at that node's point and at the node the previous segment
   ended at;
+- a hold (live logs: stopped in the air for a new mission) stays where it is; the leg cut
+  by that stop ended no further from either end of its leg than the whole leg takes; the
+  leg after the hold, from rest at that point, takes the straight flight time from there;
 - an RTL (the vehicle's return from rest at a point in the air, a spray point's or not, in
   live logs) ends at the base and takes the RTL time from that point (``fleet_view.rtl_time``);
 - a leg cut in the air has flown what its duration allows (the paper's straight legs), or
@@ -124,7 +127,7 @@ def _pt(p: np.ndarray) -> str:
 
 
 def _in_air(s: Segment) -> bool:
-    return s.kind == "spray" or (s.kind == "fly" and s.node1 != 0)
+    return s.kind in ("spray", "hold") or (s.kind == "fly" and s.node1 != 0)
 
 
 def _check_drone(h: History, k: int, fp: np.ndarray, tau: np.ndarray, dose: np.ndarray,
@@ -178,6 +181,8 @@ def _check_drone(h: History, k: int, fp: np.ndarray, tau: np.ndarray, dose: np.n
             battery -= _drain(h.factors[k], s.t0, s.t1)
             if battery < -tol * max(1.0, e_full if math.isfinite(e_full) else 1.0):
                 out.append(f"{where}: battery {battery:.3f} s below zero")
+        if s.kind == "hold" and (_off(s.p0, s.p1) or s.node0 != s.node1):
+            out.append(f"{where} moves while it holds")
         if s.kind == "fly":
             if s.leg_from is None:
                 course[1] = course[0]
@@ -257,7 +262,8 @@ def _check_leg(h: History, k: int, i: int, fp: np.ndarray, tol: float, out: list
             want = float(mission.route_leg_times(k, [s.leg_from, s.node1], course)[0])
         else:  # straight from a point in the air
             got, want = dur, float(d.travel_time(s.p0, fp[s.node1]))
-            if mission.heights is not None or mission.motion == "vehicle":
+            rest = i > 0 and segs[i - 1].kind == "hold"  # from rest, where it held
+            if not rest and (mission.heights is not None or mission.motion == "vehicle"):
                 out.append(f"{where} flies straight from a point in the air: with the "
                            "flight-height or vehicle model a cut leg must be finished first")
         if not _close(got, want, tol):
@@ -270,6 +276,21 @@ def _check_leg(h: History, k: int, i: int, fp: np.ndarray, tol: float, out: list
     if nxt is not None and nxt.kind == "fly" and nxt.leg_from is not None:
         return  # the next segment checks where this one stopped on their common leg
     straight = float(d.travel_time(s.p0, s.p1))
+    after = segs[i + 2] if nxt is not None and nxt.kind == "hold" and i + 2 < len(segs) else None
+    if after is not None and after.kind == "fly" and after.node1 is not None and not after.rtl:
+        # stopped for a hold: it braked on its leg, so it is no further from either end
+        # than the whole leg takes (its deceleration adds to the distance its time gives)
+        whole = float(mission.leg_time(k, s.node0, after.node1)) if s.node0 is not None \
+            else float(d.travel_time(s.p0, fp[after.node1]))
+        back = float(d.travel_time(s.p1, fp[after.node1]))
+        if straight > whole + tol * max(1.0, whole) or back > whole + tol * max(1.0, whole):
+            out.append(f"{where}: stopped at {_pt(s.p1)}, off its leg from node {s.node0} to "
+                       f"{after.node1}")
+        return
+    if nxt is not None and nxt.kind == "hold":
+        return  # stopped, then sent home from there: the RTL is timed from that point
+    if i > 0 and segs[i - 1].kind == "hold":
+        return  # a leg from rest after a hold flies its leg's corners: cut, only timed whole
     if mission.heights is None and mission.motion == "paper":
         if not _close(straight, dur, tol):
             out.append(f"{where}: a leg cut in the air after {dur:.3f} s has flown "
