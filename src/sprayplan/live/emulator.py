@@ -60,6 +60,7 @@ import numpy as np
 from ..mission import Mission
 from ..motion import model as motion_model
 from ..sim import fleet_view as fv
+from ..sim.check import AIR_POINT_EPS
 from ._mav import ML, mavutil
 from .clock import ScaledClock
 
@@ -306,7 +307,7 @@ class EmulatedVehicle:
         else:
             dur = float(self.d.travel_time(corners[0], corners[-1]))
             dx, dy = (corners[-1] - corners[0])[:2]
-            if math.hypot(dx, dy) > 1e-6:
+            if math.hypot(dx, dy) > AIR_POINT_EPS:  # as the history checker reads it
                 self.course = math.degrees(math.atan2(dx, dy))
         self.from_point = False
         # the leg's time spread over its corners as the cruise and vertical speeds share it

@@ -53,6 +53,10 @@ class HistoryReport:
         return not (self.lost or self.doubled or self.violations)
 
 
+# m: a horizontal move this short from or to a point in the air (a reported position,
+# 1e-7 degrees) sets no heading
+AIR_POINT_EPS = 0.05
+
 def _drain(steps: list[tuple[float, float]], a: float, b: float) -> float:
     """Integral of the drain factor over [a, b] (steps: (from t, factor), sorted)."""
     total = 0.0
@@ -188,7 +192,9 @@ def _check_drone(h: History, k: int, fp: np.ndarray, tau: np.ndarray, dose: np.n
                 course[1] = course[0]
             _check_leg(h, k, i, fp, tol, out, course[1])
             dx, dy = float(s.p1[0] - s.p0[0]), float(s.p1[1] - s.p0[1])
-            if math.hypot(dx, dy) > 1e-6:
+            # an end off the nodes is a reported position: no heading from its noise
+            eps = 1e-6 if s.node0 is not None and s.node1 is not None else AIR_POINT_EPS
+            if math.hypot(dx, dy) > eps:
                 course[0] = math.degrees(math.atan2(dx, dy))
             if s.node1 == 0 and math.isfinite(e_full) and battery < res - tol * e_full:
                 rep.reserve_breaches.append((k, s.t1, battery))
