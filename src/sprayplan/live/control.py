@@ -370,6 +370,20 @@ class MissionControl:
         self.note(t, "fail", k, f"drone {k + 1} out: {why}; its trees go to the others")
         self._pending.append(f"drone {k + 1} failed")
 
+    def _base_start(self, st: _Drone, t: float, planned: list[int], busy: set[int]) -> Start:
+        """The re-plan start of a drone that keeps its sortie as it is (in the air: its trees
+        join ``busy``), is on its way home or is at the base: full at the base after a swap."""
+        d = self.mission.drones[st.k]
+        if st.phase == "air":  # it finishes its sortie as uploaded, then swaps
+            busy.update(x for x in (st.upload.targets if st.upload else ()) if x not in self.sprays)
+            ready = t + self._remaining_need(st, t) + fv.swap_time(d)
+        elif st.phase == "home":
+            ready = st.home_eta + fv.swap_time(d)
+        else:
+            ready = max(t, st.leg_t0) + (0.0 if st.swapped else fv.swap_time(d))
+        return Start(st.k, ready, 0, self.fp[0].copy(), fv.endurance(d), fv.tank(d), 1.0,
+                     [x for x in planned if x not in busy], ready)
+
     def _remaining_need(self, st: _Drone, t: float) -> float:
         """Seconds the rest of the current sortie needs under the motion model."""
         up = st.upload
@@ -735,16 +749,7 @@ class MissionControl:
                                     [x for x in planned if x not in busy], done,
                                     heading=heading))
                 continue
-            if st.phase == "air":  # it finishes its sortie as uploaded, then swaps
-                busy.update(x for x in (st.upload.targets if st.upload else ())
-                            if x not in self.sprays)
-                ready = t + self._remaining_need(st, t) + fv.swap_time(d)
-            elif st.phase == "home":
-                ready = st.home_eta + fv.swap_time(d)
-            else:
-                ready = max(t, st.leg_t0) + (0.0 if st.swapped else fv.swap_time(d))
-            starts.append(Start(st.k, ready, 0, self.fp[0].copy(), e, c, 1.0,
-                                [x for x in planned if x not in busy], ready))
+            starts.append(self._base_start(st, t, planned, busy))
         pool = [x for x in range(m.n) if x not in self.sprays and x not in busy]
         res = replan(m, t, starts, pool, budget=self.opt.budget, rounds=self.opt.rounds,
                      seed=self.opt.seed * 1_000_003 + len(self.replans))

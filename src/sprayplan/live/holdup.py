@@ -233,19 +233,11 @@ def replan_hold(mc: MissionControl, why: str, forced: set[int], wall0: float) ->
                 starts.append(Start(st.k, ready, 0, mc.fp[0].copy(), e, c, 1.0,
                                     [y for y in planned if y not in busy], ready))
                 continue
+            heading = m.turn_extra(st.k, [0, *(y + 1 for y in kept)])[1]
             starts.append(Start(st.k, done, x + 1, mc.fp[x + 1].copy(), b, tank, 1.0,
-                                [y for y in planned if y not in busy], done))
+                                [y for y in planned if y not in busy], done, heading=heading))
             continue
-        if st.phase == "air":  # it finishes its sortie as uploaded, then swaps
-            busy.update(y for y in (st.upload.targets if st.upload else ())
-                        if y not in mc.sprays)
-            ready = t + mc._remaining_need(st, t) + fv.swap_time(d)
-        elif st.phase == "home":
-            ready = st.home_eta + fv.swap_time(d)
-        else:
-            ready = max(t, st.leg_t0) + (0.0 if st.swapped else fv.swap_time(d))
-        starts.append(Start(st.k, ready, 0, mc.fp[0].copy(), e, c, 1.0,
-                            [y for y in planned if y not in busy], ready))
+        starts.append(mc._base_start(st, t, planned, busy))
     pool = [x for x in range(m.n) if x not in mc.sprays and x not in busy]
     res = replan(m, t, starts, pool, budget=mc.opt.budget, rounds=mc.opt.rounds,
                  seed=mc.opt.seed * 1_000_003 + len(mc.replans))
