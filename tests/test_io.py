@@ -126,6 +126,12 @@ def test_plan_json_round_trip(tmp_path):
     (tmp_path / "bad2.json").write_text(json.dumps(doc))
     with pytest.raises(InputError, match="out of range"):
         read_plan(tmp_path / "bad2.json")
+    doc = json.loads(path.read_text())
+    doc["format"] = "sprayplan.plan/9"
+    (tmp_path / "future.json").write_text(json.dumps(doc))
+    with pytest.raises(InputError, match="plan/9") as err:
+        read_plan(tmp_path / "future.json")
+    assert err.value.field == "format"
 
 
 def test_invalid_plan_is_never_written(tmp_path):

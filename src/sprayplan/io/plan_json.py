@@ -71,6 +71,9 @@ def plan_from_dict(d: Any, file: str | None = None) -> tuple[Plan, dict[str, Any
     if not isinstance(d, dict) or not str(d.get("format", "")).startswith("sprayplan.plan"):
         raise InputError(f"not a sprayplan plan (expected \"format\": \"{FORMAT}\")", file=file,
                          field="format")
+    if d["format"] not in (FORMAT, PAPER_FORMAT):
+        raise InputError(f"plan format {d['format']!r} is not one this version reads "
+                         f"({PAPER_FORMAT!r} or {FORMAT!r})", file=file, field="format")
     mission = mission_from_dict(d.get("mission"), file, "mission.")
     drones = d.get("drones")
     if not isinstance(drones, list):
