@@ -75,6 +75,23 @@ def test_bad_input_one_line_error_no_output(tmp_path, capsys, text, extra, exit_
     assert not out_dir.exists() or list(out_dir.iterdir()) == []
 
 
+@pytest.mark.parametrize("extra, words", [
+    (["--seed", "-3"], "argument --seed: a seed must be an integer >= 0, got -3"),
+    (["--time-limit", "nan"], "field '--time-limit': time limit must be a number of seconds"),
+    (["--time-limit", "inf"], "field '--time-limit': time limit must be a number of seconds"),
+])
+def test_bad_solver_arguments_stop_before_planning(tmp_path, capsys, extra, words):
+    csv = tmp_path / "trees.csv"
+    csv.write_text("x,y,z\n1,2,3\n4,5,6\n")
+    try:
+        code, _, err = run(["plan", csv, "--base", "0,0,0", *extra, "--out", tmp_path / "o",
+                            "--no-progress"], capsys)
+    except SystemExit as stop:  # argparse's own type errors
+        code, err = stop.code, capsys.readouterr().err
+    assert code == 2 and words in err, err
+    assert "Traceback" not in err and not (tmp_path / "o").exists()
+
+
 def test_infeasible_is_reported_as_such(tmp_path, capsys):
     csv = tmp_path / "trees.csv"
     csv.write_text("x,y,z\n1,2,3\n400,0,0\n")

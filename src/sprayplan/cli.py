@@ -5,6 +5,7 @@ from __future__ import annotations
 import argparse
 import json
 import logging
+import math
 import sys
 from collections.abc import Callable, Sequence
 from pathlib import Path
@@ -79,6 +80,14 @@ def _positive_int(text: str) -> int:
         v = int(text)
     except ValueError:
         raise argparse.ArgumentTypeError(f"{text!r} is not an integer") from None
+    return v
+
+
+def seed_arg(text: str) -> int:
+    """An argparse type: a random seed, an integer >= 0."""
+    v = _positive_int(text)
+    if v < 0:
+        raise argparse.ArgumentTypeError(f"a seed must be an integer >= 0, got {v}")
     return v
 
 
@@ -215,7 +224,7 @@ def add_solver_options(p: argparse.ArgumentParser, time_limit: float | None = No
     g.add_argument("--iterations", type=int, metavar="N",
                    help="stop after N search iterations: the same seed then gives the same "
                    "plan on any machine (a time limit cuts the search wherever the clock is)")
-    g.add_argument("--seed", type=int, default=0, help="random seed (default 0)")
+    g.add_argument("--seed", type=seed_arg, default=0, help="random seed (default 0)")
     g.add_argument("--params", metavar="FILE.toml",
                    help="the method's knobs (its Params fields) from a TOML file, e.g. "
                    "population = 30; knobs left out keep their defaults")
@@ -230,8 +239,9 @@ def add_solver_options(p: argparse.ArgumentParser, time_limit: float | None = No
 
 
 def _check_solver_args(args: argparse.Namespace) -> None:
-    if args.time_limit is not None and args.time_limit < 0:
-        raise InputError("time limit must be >= 0", field=Option("time_limit"))
+    if args.time_limit is not None and not 0 <= args.time_limit < math.inf:
+        raise InputError(f"time limit must be a number of seconds >= 0, got {args.time_limit}",
+                         field=Option("time_limit"))
     if getattr(args, "iterations", None) is not None and args.iterations < 1:
         raise InputError(f"iterations must be >= 1, got {args.iterations}",
                          field=Option("iterations"))
@@ -666,7 +676,8 @@ def build_parser() -> argparse.ArgumentParser:
                    "events {t, type: fail|battery|join, drone, factor})")
     p.add_argument("--campaign", type=int, metavar="N",
                    help="run N random fault scenarios instead (writes campaign.json)")
-    p.add_argument("--seed", type=int, default=0, help="seed of the campaign and re-plans")
+    p.add_argument("--seed", type=seed_arg, default=0,
+                   help="seed of the campaign and re-plans")
     p.add_argument("--budget", type=_float,
                    help="re-plan latency budget in seconds (default 0.4; 0.05 in a campaign)")
     p.add_argument("--rounds", type=int,
