@@ -23,6 +23,7 @@ The rules:
 from __future__ import annotations
 
 import dataclasses
+import math
 import os
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
@@ -113,6 +114,9 @@ class MissionOptions:
             v = getattr(self, name)
             if v is None:
                 continue
+            if not math.isfinite(v):
+                raise InputError(f"{name.replace('_', ' ')} must be a finite number, got {v:g}",
+                                 field=Option(name))
             if name in AT_LEAST_ZERO and v < 0:
                 raise InputError(f"{name.replace('_', ' ')} must be >= 0, got {v:g}",
                                  field=Option(name))
