@@ -78,6 +78,8 @@ def test_campaign_writes_its_figures(plan_file, tmp_path, capsys):
     (["--fail", "1@-4"], ">= 0"),
     (["--battery-factor", "1=abc"], "--battery-factor"),
     (["--battery-factor", "1=-1"], "> 0"),
+    (["--join", "1@nan"], "field '--join': time must be finite"),
+    (["--join", "5@3"], "field '--join': drone must be one of 1..3"),
     (["--campaign", "0"], "--campaign"),
     (["--campaign", "3", "--fail", "1@2"], "draws its own events"),
 ])

@@ -706,7 +706,7 @@ def build_parser() -> argparse.ArgumentParser:
 def cmd_simulate(args: argparse.Namespace) -> int:
     from .io import read_plan
     from .sim import campaign, check_history, simulate
-    from .sim.events import Event, check_events, parse_battery, parse_fail, read_scenario
+    from .sim.events import check_events, parse_battery, parse_fail, parse_join, read_scenario
     from .sim.output import campaign_lines, coverage_line, event_lines
 
     if args.campaign is not None and args.campaign < 1:
@@ -720,8 +720,7 @@ def cmd_simulate(args: argparse.Namespace) -> int:
     m = plan.mission.m
     events = [parse_fail(s, m) for s in args.fail]
     events += [parse_battery(s, m) for s in args.battery_factor]
-    events += [Event(e.t, "join", e.drone) for e in
-               (parse_fail(s.replace("=", "@"), m) for s in args.join)]
+    events += [parse_join(s.replace("=", "@"), m) for s in args.join]
     if args.scenario:
         events += read_scenario(args.scenario, m)
     check_events(events)

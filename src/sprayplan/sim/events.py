@@ -71,13 +71,19 @@ def _drone(text: str, m: int, field: str) -> int:
     return k - 1
 
 
-def parse_fail(spec: str, m: int) -> Event:
-    """``DRONE@SECONDS``, e.g. ``1@120``."""
+def parse_fail(spec: str, m: int, kind: str = "fail") -> Event:
+    """``DRONE@SECONDS``, e.g. ``1@120``; ``kind`` is the event (and the option) it is for."""
+    field = Option(kind)
     if spec.count("@") != 1:
-        raise InputError(f"expected DRONE@SECONDS, e.g. 1@120, got {spec!r}", field=Option("fail"))
+        raise InputError(f"expected DRONE@SECONDS, e.g. 1@120, got {spec!r}", field=field)
     a, b = spec.split("@")
-    t = _number(b, "time", Option("fail"))
-    return Event(t, "fail", _drone(a, m, Option("fail")))
+    t = _number(b, "time", field)
+    return Event(t, kind, _drone(a, m, field))
+
+
+def parse_join(spec: str, m: int) -> Event:
+    """``DRONE@SECONDS``: the drone is absent at the start and joins then."""
+    return parse_fail(spec, m, "join")
 
 
 def parse_battery(spec: str, m: int) -> Event:
