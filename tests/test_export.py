@@ -269,6 +269,8 @@ def test_exports_need_a_geo_mission(tmp_path: Path, capsys: pytest.CaptureFixtur
     assert code == 2 and "unknown export format 'dxf'" in capsys.readouterr().err
     with pytest.raises(InputError, match="PWM"):
         ExportOptions(pwm_on=5000)
+    with pytest.raises(InputError, match="never switch"):
+        ExportOptions(pwm_on=1500, pwm_off=1500)
 
 
 def test_terrain_frame_needs_ground(tmp_path: Path) -> None:

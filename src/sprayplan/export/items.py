@@ -126,6 +126,9 @@ class ExportOptions:
             if not 500 <= int(getattr(self, name)) <= 2500:
                 raise InputError(f"{name} must be a PWM width in 500..2500 us, got "
                                  f"{getattr(self, name)}", field=Option(name))
+        if int(self.pwm_on) == int(self.pwm_off):
+            raise InputError(f"pwm_on and pwm_off are both {self.pwm_on} us: the sprayer would "
+                             "never switch", field=Option("pwm_on"))
         for name in ("takeoff_clearance", "crown_radius", "crown_margin"):
             v = getattr(self, name)
             if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v) \
