@@ -140,3 +140,17 @@ def test_calibration_fits_only_what_is_asked():
     assert cal.params.WPNAV_ACCEL == pytest.approx(1.5, rel=1e-3)
     assert cal.params.SPRAYPLAN_LAND_DELAY == pytest.approx(1.0, abs=1e-3)
     assert cal.params.WPNAV_JERK == VehicleParams().WPNAV_JERK
+
+
+def test_unreadable_logs_are_one_clear_error(tmp_path, capfd):
+    from sprayplan import InputError
+
+    junk = tmp_path / "junk.BIN"
+    junk.write_bytes(bytes(range(256)) * 8)
+    with pytest.raises(InputError, match="not a readable flight log"):
+        read_log(junk)
+    assert "bad header" not in capfd.readouterr().err  # pymavlink's per-byte noise is caught
+    other = tmp_path / "mission.plan"
+    other.write_text("{}")
+    with pytest.raises(InputError, match="not a flight log"):
+        read_log(other)

@@ -7,8 +7,13 @@ carry no time of their own are stamped with the boot time of the last message th
 
 from __future__ import annotations
 
+import contextlib
+import io
 import os
 import re
+import sys
+import tempfile
+from collections.abc import Iterator
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -168,6 +173,32 @@ def _read_tlog(path: str, conn: Any) -> FlightLog:
     return log
 
 
+LOG_SUFFIXES = (".bin", ".log", ".tlog")
+
+
+class _Captured:
+    text = ""
+
+
+@contextlib.contextmanager
+def _stderr_captured() -> Iterator[_Captured]:
+    """Catch what is written to file descriptor 2 (C code's fprintf too) meanwhile."""
+    out = _Captured()
+    sys.stderr.flush()
+    saved = os.dup(2)
+    with tempfile.TemporaryFile(mode="w+b") as tmp:
+        os.dup2(tmp.fileno(), 2)
+        try:
+            with contextlib.redirect_stderr(io.StringIO()) as py:
+                yield out
+        finally:
+            sys.stderr.flush()
+            os.dup2(saved, 2)
+            os.close(saved)
+            tmp.seek(0)
+            out.text = tmp.read().decode(errors="replace") + py.getvalue()
+
+
 def read_log(path: str | os.PathLike[str]) -> FlightLog:
     """Read a DataFlash (``.BIN``/``.log``) or telemetry (``.tlog``) log."""
     from pymavlink import mavutil
@@ -175,23 +206,30 @@ def read_log(path: str | os.PathLike[str]) -> FlightLog:
     p = Path(path)
     if not p.is_file():
         raise InputError("no such log file", file=str(p))
-    try:
-        conn = mavutil.mavlink_connection(str(p), dialect="ardupilotmega")
-    except Exception as e:  # pymavlink raises bare exceptions on unreadable files
-        raise InputError(f"cannot read the log: {e}", file=str(p)) from None
-    try:
-        if p.suffix.lower() == ".tlog":
-            log = _read_tlog(str(p), conn)
-        else:
-            log = _read_dataflash(str(p), conn)
-    except InputError:
-        raise
-    except Exception as e:
-        raise InputError(f"cannot read the log: {e}", file=str(p)) from None
-    finally:
-        close = getattr(conn, "close", None)
-        if close is not None:
-            close()
+    if p.suffix.lower() not in LOG_SUFFIXES:
+        raise InputError("not a flight log: expected a DataFlash log (.BIN, .log) or a "
+                         "telemetry log (.tlog)", file=str(p))
+    with _stderr_captured() as noise:  # pymavlink's indexer prints per unreadable byte
+        try:
+            conn = mavutil.mavlink_connection(str(p), dialect="ardupilotmega")
+        except Exception as e:  # pymavlink raises bare exceptions on unreadable files
+            raise InputError(f"cannot read the log: {e}", file=str(p)) from None
+        try:
+            if p.suffix.lower() == ".tlog":
+                log = _read_tlog(str(p), conn)
+            else:
+                log = _read_dataflash(str(p), conn)
+        except InputError:
+            raise
+        except Exception as e:
+            raise InputError(f"cannot read the log: {e}", file=str(p)) from None
+        finally:
+            close = getattr(conn, "close", None)
+            if close is not None:
+                close()
+    if log.arm is None and "bad header" in noise.text:
+        raise InputError("not a readable flight log (no valid DataFlash or MAVLink messages)",
+                         file=str(p))
     if log.arm is None or log.disarm is None:
         raise InputError("the log holds no arming and disarming", file=str(p))
     return log
