@@ -1,5 +1,6 @@
 from __future__ import annotations
 
+import dataclasses
 import math
 
 import numpy as np
@@ -83,3 +84,23 @@ def test_replace_validates_again():
     with pytest.raises(InputError):
         m.replace(drones=())
     assert m.replace(drones=(Drone(), Drone())).m == 2
+
+
+def test_replace_keeps_leg_times_only_while_the_places_stay():
+    from sprayplan.fleet import preset
+
+    rng = np.random.default_rng(3)
+    pts = rng.uniform(0, 60, (12, 3))
+    m = Mission.build([0, 0, 0], pts, drones=2, spray_time=2.0)
+    m = m.replace(drones=(preset("t40"),) * 2)
+    t = m.time_matrix()
+    # a relaxed fleet (no battery, same motion class) reuses the matrix; costs are rebuilt
+    relaxed = m.replace(drones=tuple(dataclasses.replace(d, endurance=None, tank=None)
+                                     for d in m.drones), spray_time=np.full(12, 5.0))
+    assert relaxed.time_matrix() is t
+    assert relaxed.cost_matrix()[1, 2] == pytest.approx(t[1, 2] / 2 + t[2, 1] / 2 + 5.0)
+    moved = m.replace(targets=pts + 1.0)
+    assert moved.time_matrix() is not t
+    fresh = Mission.build([0, 0, 0], pts + 1.0, drones=2, spray_time=2.0)
+    fresh = fresh.replace(drones=(preset("t40"),) * 2)
+    np.testing.assert_array_equal(moved.time_matrix(), fresh.time_matrix())

@@ -32,6 +32,15 @@ from .heights import HeightModel, LegGeometry
 from .motion import turns as vehicle_turns
 from .skipped import SkippedTree
 
+GEOMETRY_FIELDS = frozenset({"base", "targets", "heights"})  # what the leg times depend on
+# cache entries that are leg times alone (per motion class), kept by Mission.replace
+LEG_TIME_KEYS = frozenset({"points", "legs", "time", "base legs", "near times"})
+
+
+def _is_leg_time_key(key: Any) -> bool:
+    return (key if isinstance(key, str) else key[0]) in LEG_TIME_KEYS
+
+
 DENSE_MAX = 3000  # targets; larger fields never build an n x n matrix unless asked to
 T = TypeVar("T")
 
@@ -178,8 +187,13 @@ class Mission:
         )
 
     def replace(self, **changes: Any) -> Mission:
-        """A copy with some fields changed (the copy is validated again)."""
-        return dataclasses.replace(self, **changes)
+        """A copy with some fields changed (the copy is validated again). While the places
+        stay (base, targets, heights), it keeps the leg times already computed: they
+        depend only on those and on each drone's motion class."""
+        out = dataclasses.replace(self, **changes)
+        if not changes.keys() & GEOMETRY_FIELDS:
+            out._cache.update({k: v for k, v in self._cache.items() if _is_leg_time_key(k)})
+        return out
 
     # sizes ------------------------------------------------------------------
     @property

@@ -194,13 +194,15 @@ def solve(
 ) -> Result:
     """Plan ``mission`` with ``method``; the returned plan is validated and carries a lower bound.
 
-    ``time_limit`` (seconds) bounds the whole call after the one-off kernel warm-up: the
-    lower bound, the search and the validation; ``stop`` bounds the search. Without
+    ``time_limit`` (seconds) bounds the whole call but the one-off kernel warm-up: the
+    feasibility check (it builds the leg times), the lower bound, the search and the
+    validation; ``stop`` bounds the search. Without
     either, each method uses its own default budget. The same seed with an
     iteration-bounded stop gives the same plan; a wall-clock limit can cut the search at
     different points on different machines.
     """
     mod = _module(method)
+    t_start = time.perf_counter()
     mission.check_feasible()
     if not (mod.SORTIES == "search" and (large_field(mission) or large_mixed(mission))):
         from ..large.memory import check_dense
@@ -210,8 +212,11 @@ def solve(
         params = mod.Params()
     elif not isinstance(params, mod.Params):
         raise TypeError(f"params for {method!r} must be {mod.Params.__name__}")
+    t_warm = time.perf_counter()
     warm_up(method)
-    t0 = time.perf_counter()
+    # the clock counts from the call (the feasibility check builds the leg times), less
+    # the one-off warm-up
+    t0 = t_start + time.perf_counter() - t_warm
     # the time limit bounds the whole call: the bound gets a share of it (its ascents stop
     # early on large fields), the search what is left less the time to check the plan
     bound = lower_bound(mission, None if time_limit is None else t0 + BOUND_SHARE * time_limit)
