@@ -3,7 +3,8 @@
 numba compiles each kernel on its first call and caches the machine code on disk
 (``cache=True``), so only the very first run on a machine (or after an upgrade) pays
 tens of seconds. :func:`warm_up` runs the kernels a command will need on tiny inputs:
-the method's (solvers.warm_up), the flight-height model's and the simulator's re-planner.
+the method's (solvers.warm_up), the vehicle model's leg times (straight and transit legs),
+the flight-height model's and the simulator's re-planner.
 When that takes longer than a cached load would, ``announce`` is called once, early.
 """
 
@@ -29,6 +30,16 @@ def _tiny(heights: bool) -> Mission:
     return Mission.build([0, 0, 0], [[3, 1, 0], [1, 4, 2], [-2, 3, 1], [4, 4, 0], [-3, 1, 0],
                                      [0, 5, 1], [2, -1, 0], [-1, -2, 1]], drones=2,
                          heights=HeightModel() if heights else None)
+
+
+def _vehicle_legs() -> None:
+    from .fleet import Drone
+    from .heights import HeightModel
+
+    m = _tiny(heights=False)
+    m = m.replace(drones=tuple(Drone(motion="vehicle") for _ in m.drones))
+    m.time_matrix(0)
+    m.replace(heights=HeightModel()).time_matrix(0)
 
 
 def _heights() -> None:
@@ -61,6 +72,8 @@ def warm_up(method: str | None = None, *, heights: bool = False, simulator: bool
         todo.append(("heights", _heights))
     if simulator:
         todo.append(("simulator", _simulator))
+    if todo:
+        todo.append(("vehicle legs", _vehicle_legs))
     todo = [(k, f) for k, f in todo if k not in _DONE]
     if not todo:
         return

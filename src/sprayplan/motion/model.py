@@ -7,11 +7,14 @@ whole API and what each time covers.
 
 from __future__ import annotations
 
-import numpy as np
-from numpy.typing import ArrayLike
+import math
 
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+
+from .._kernels import legs
 from .params import VehicleParams
-from .profile import Array, Limits, path_time, segment_phases, transit_time
+from .profile import Array, Limits, _corner_table, path_time, segment_phases, transit_time
 
 # ArduCopter's RTL constants (mode_rtl.cpp): shallowest cone slope used, climb kept near home, m
 RTL_MIN_CONE_SLOPE = 0.5
@@ -95,7 +98,63 @@ def leg_time(params: VehicleParams, speed: ArrayLike | None, horizontal: ArrayLi
     ndarray
         Departure (at rest) to arrival (waypoint reached, at rest), including
         :func:`stop_delay` for every leg of non-zero length; 0 for a zero-length leg.
+
+    Notes
+    -----
+    Evaluated leg by leg by the ``_kernels.legs`` kernel; :func:`reference_leg_time` is its
+    numpy twin (the same profile.py formulas, vectorised).
     """
+    v = _speed(params, speed)
+    tr = np.asarray(MEAN_TURN_DEG if turn is None else turn, dtype=float)
+    parts = [np.asarray(x, dtype=float) for x in (horizontal, climb, descent)]
+    shape = np.broadcast_shapes(*(a.shape for a in (*parts, v, tr)))
+    if math.prod(shape) == 0:
+        return np.zeros(shape)
+    h, up, dn, vf, tf = (_flat(a, shape) for a in (*parts, v, tr))
+    lim = limits(params)
+    klim = np.array([lim.speed_up, lim.speed_down, lim.accel_xy, lim.accel_z, lim.jerk, lim.snap,
+                     params.SPRAYPLAN_STOP_DELAY, params.SPRAYPLAN_TURN_DELAY])
+    if straight:
+        return np.asarray(legs.straight_leg_times(h, up, dn, vf, tf, klim).reshape(shape))
+    if vf.size == 1:
+        return _transit_legs(params, lim, klim, float(vf[0]), h, up, dn, tf).reshape(shape)
+    out = np.empty(vf.size)
+    for speed_k in np.unique(vf):
+        sel = np.flatnonzero(vf == speed_k)
+        out[sel] = _transit_legs(params, lim, klim, float(speed_k), *(_pick(a, sel) for a in
+                                                                     (h, up, dn, tf)))
+    return out.reshape(shape)
+
+
+def _flat(a: Array, shape: tuple[int, ...]) -> Array:
+    # one value shared by every leg stays one value (the kernels read it for all)
+    if a.size == 1:
+        return a.reshape(1)
+    return np.ascontiguousarray(np.broadcast_to(a, shape)).reshape(-1)
+
+
+def _pick(a: Array, sel: NDArray[np.int64]) -> Array:
+    return a if a.size == 1 else a[sel]
+
+
+def _transit_legs(params: VehicleParams, lim: Limits, klim: Array, speed: float, h: Array,
+                  up: Array, dn: Array, turn: Array) -> Array:
+    # the kernel with the corner tables of this speed; a climb straight into a descent is
+    # flown through by path_time, as transit_time does
+    zu, hu, tu = _corner_table(lim, speed, True)
+    zd, hd, td = _corner_table(lim, speed, False)
+    out, rev = legs.transit_leg_times(h, up, dn, speed, turn, klim, zu, hu, tu, zd, hd, td)
+    if rev.size:
+        out[rev] = reference_leg_time(params, speed, *(_pick(a, rev) for a in (h, up, dn)),
+                                      straight=False, turn=_pick(turn, rev))
+    return np.asarray(out)
+
+
+def reference_leg_time(params: VehicleParams, speed: ArrayLike | None, horizontal: ArrayLike,
+                       climb: ArrayLike, descent: ArrayLike, *, straight: bool,
+                       turn: ArrayLike | None = None) -> Array:
+    """The numpy twin of :func:`leg_time` (same arguments and result): :func:`move_time`
+    plus :func:`stop_delay`, whole arrays at a time."""
     t = move_time(params, speed, horizontal, climb, descent, straight=straight)
     return np.asarray(np.where(t > 0, t + stop_delay(params, horizontal, turn), 0.0))
 
