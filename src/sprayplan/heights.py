@@ -119,12 +119,11 @@ class LegGeometry:
         self, i: np.ndarray | None, j: np.ndarray | None
     ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
         """(horizontal, climb, descent, transit altitude) of legs i -> j (None, None: all)."""
-        if i is None and j is None:
-            idx = np.arange(len(self.nodes))
-            a, b = idx[:, None], idx[None, :]
+        if i is None and j is None:  # by broadcasting (gathering n² nodes is much slower)
+            pa, pb = self.nodes[:, None, :], self.nodes[None, :, :]
         else:
             a, b = np.broadcast_arrays(np.asarray(i, dtype=np.int64), np.asarray(j, dtype=np.int64))
-        pa, pb = self.nodes[a], self.nodes[b]
+            pa, pb = self.nodes[a], self.nodes[b]
         dx = pb[..., 0] - pa[..., 0]
         dy = pb[..., 1] - pa[..., 1]
         horizontal = np.sqrt(dx * dx + dy * dy)

@@ -323,11 +323,13 @@ class Mission:
                 None if i is None else np.asarray(i), None if j is None else np.asarray(j))
             return a, b, horizontal, climb, descent, top
         p = self.points
-        diff = p[b] - p[a]
+        # the whole matrix by broadcasting (gathering n² points is much slower)
+        pa, pb = (p[:, None, :], p[None, :, :]) if i is None and j is None else (p[a], p[b])
+        diff = pb - pa
         horizontal = np.sqrt(diff[..., 0] ** 2 + diff[..., 1] ** 2)
         dz = diff[..., 2]
         return (a, b, horizontal, np.maximum(dz, 0.0), np.maximum(-dz, 0.0),
-                np.maximum(p[a][..., 2], p[b][..., 2]))
+                np.maximum(pa[..., 2], pb[..., 2]))
 
     def takeoff_altitude(self, drone: int, first: np.ndarray | int) -> np.ndarray:
         """Altitude (ENU z) a vehicle-model sortie whose first target is node ``first``
