@@ -55,6 +55,7 @@ def test_rest_to_rest_is_the_profile_total(length, vmax, amax, jerk, snap):
 
 
 def test_both_s_curve_branches_and_the_cruise_are_covered():
+    assert legs.MIN_LENGTH == MIN_LENGTH  # one threshold for "no move"
     # the cases the property above samples reach every branch of phases()
     L = np.array([0.01, 3.0, 500.0])
     ph = phases(L, 5.0, 2.0, 1.0, 5.0)
@@ -134,3 +135,19 @@ def test_vehicle_time_matrix_is_the_twin_s(monkeypatch, heights):
     monkeypatch.setattr(vehicle_motion, "leg_time", reference_leg_time)
     slow = m.leg_time(0)
     agree(fast, slow)
+
+
+def test_warm_up_compiles_what_a_vehicle_matrix_runs():
+    from sprayplan import warmup
+
+    warmup._vehicle_legs()
+    kernels = (legs.straight_leg_times, legs.transit_leg_times)
+    before = [len(k.signatures) for k in kernels]
+    assert all(before)
+    rng = np.random.default_rng(2)
+    pts = np.column_stack([rng.uniform(-20, 20, (12, 2)), rng.uniform(1, 4, 12)])
+    m = Mission.build([0, 0, 0], pts, drones=[Drone(motion="vehicle", speed=3.0)] * 2)
+    m.time_matrix(0)
+    m.replace(heights=HeightModel()).time_matrix(0)
+    m.leg_times(0, np.array([1, 2]), np.array([3, 0]))
+    assert [len(k.signatures) for k in kernels] == before  # nothing new to compile
