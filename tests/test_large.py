@@ -219,9 +219,10 @@ def _sortie_times(mis: Mission) -> dict[frozenset, float]:
     return out
 
 
-def _optimum(mis: Mission) -> float:
-    """Brute-force least makespan: sorties partition the targets; drones fly groups of them."""
-    sortie = _sortie_times(mis)
+def _optimum(mis: Mission, sortie: dict[frozenset, float] | None = None) -> float:
+    """Brute-force least makespan: sorties partition the targets (each a set with its
+    least working time, ``_sortie_times`` by default); drones fly groups of them."""
+    sortie = _sortie_times(mis) if sortie is None else sortie
     n, m, swap = mis.n, mis.m, mis.drones[0].swap_time
     full = frozenset(range(n))
 

@@ -38,6 +38,7 @@ from collections.abc import Callable
 import numpy as np
 
 from .. import motion as vehicle_motion
+from ..motion import turns as vehicle_turns
 from ..mission import Mission
 from .costs import neighbour_times, top_speed
 
@@ -159,6 +160,66 @@ def _two_least(x: np.ndarray, floor: np.ndarray) -> tuple[np.ndarray, np.ndarray
     return a, np.where(np.isfinite(b), b, a)  # no second leg: never an inner target
 
 
+def turn_table(mission: Mission, drone: int, near: np.ndarray
+               ) -> tuple[np.ndarray, np.ndarray] | None:
+    """The turn term (seconds beyond the matrices' 90 degrees, ``motion.turns``) of the
+    leg out of each target i: (n, k, k) arriving from neighbour p and leaving to
+    neighbour s (inf where p = s), and (n, k) arriving from the base; None when no turn
+    is known (the paper's model). Where a leg of the pair is vertical (no heading) it is
+    the most any turn saves."""
+    save = mission.turn_saving(drone)[0]
+    if save <= 0:
+        return None
+    pts = np.asarray(mission.flight_points[:, :2], dtype=np.float64)
+    n, kk = near.shape
+    d = pts[near + 1] - pts[1:, None, :]  # (n, k, 2): i -> neighbour
+    moving = np.hypot(d[..., 0], d[..., 1]) > vehicle_turns.HORIZONTAL_EPS
+    hd = vehicle_turns.headings(d[..., 0], d[..., 1])
+    db = pts[1:] - pts[0]
+    from_base = np.hypot(db[:, 0], db[:, 1]) > vehicle_turns.HORIZONTAL_EPS
+    hb = vehicle_turns.headings(db[:, 0], db[:, 1])  # the take-off's heading into i
+
+    def extra(turn: np.ndarray, known: np.ndarray) -> np.ndarray:
+        return np.where(known, save * (turn / 90.0 - 1.0), -save)
+
+    pair = extra(vehicle_turns.turn_between(hd[:, :, None] + 180.0, hd[:, None, :]),
+                 moving[:, :, None] & moving[:, None, :])
+    pair[:, np.arange(kk), np.arange(kk)] = np.inf
+    base = extra(vehicle_turns.turn_between(hb[:, None], hd), from_base[:, None] & moving)
+    return pair, base
+
+
+def _charges(e: np.ndarray, far: np.ndarray, turns: tuple[np.ndarray, np.ndarray] | None,
+             save: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Per target, floors on its share of a sortie's legs between targets (each leg's
+    excess ``e`` (n, k) over the neighbour list, ``far`` beyond it, half to each end)
+    plus the turn term of the leg out of it: as an inner target (c2), as the first (cf:
+    arriving from the base) and as the last (cl: the return has no turn), with
+    cf <= c2 - cl so that a one-target sortie's c2 + (cf - c2) + (cl - c2) is at most 0."""
+    half = 0.5 * e
+    lo = half.min(axis=1)
+    hf = 0.5 * far
+    if turns is None:
+        a, b = _two_least(e, far)
+        c2 = 0.5 * (a + b)
+        cf = 0.5 * a
+    else:
+        # a leg with its turn is never quicker than its length at the top speed (excess +
+        # turn >= 0): the leg out's half and the turn together are at least -half
+        pair, base = turns
+        c2 = np.full(e.shape[0], np.inf)
+        for r in range(0, e.shape[0], 4096):  # (rows, k, k) at a time
+            sl = slice(r, r + 4096)
+            out = np.maximum(half[sl, None, :] + pair[sl], -half[sl, None, :])
+            c2[sl] = (half[sl, :, None] + out).min(axis=(1, 2))
+        far_out = np.maximum(hf - save, -hf)  # a leg out beyond the list, any turn
+        near_out = np.maximum(half - save, -half).min(axis=1)
+        c2 = np.minimum.reduce([c2, lo + far_out, hf + near_out, hf + far_out])
+        cf = np.minimum(np.maximum(half + base, -half).min(axis=1), far_out)
+    cl = np.minimum(lo, hf)
+    return c2, np.minimum(cf, c2 - cl), cl
+
+
 def sortie_bound(mission: Mission, k: int = 16) -> dict[str, float]:
     """The parts of the bound (see the module doc) for a uniform fleet: ``total_work`` W,
     ``sorties`` S, ``farthest`` (the hardest single target's sortie), ``makespan``, and
@@ -187,7 +248,9 @@ def sortie_bound(mission: Mission, k: int = 16) -> dict[str, float]:
     rows = np.repeat(np.arange(1, n + 1), kk)
     cols = near.ravel() + 1
     save, save_home = mission.turn_saving(0)  # a known turn may beat the matrices' 90°
-    leg = np.minimum(fwd, back) - save
+    leg90 = np.minimum(fwd, back)
+    leg = leg90 - save
+    turns = turn_table(mission, 0, near)
     flat = np.hypot(*(pts[cols, :2] - pts[rows, :2]).T).reshape(n, kk)
     tgt = np.arange(1, n + 1)
     zero = np.zeros(n, dtype=np.int64)
@@ -196,8 +259,8 @@ def sortie_bound(mission: Mission, k: int = 16) -> dict[str, float]:
     h0 = np.hypot(*(pts[1:, :2] - pts[0, :2]).T)
     scales = np.asarray(SCALES)
     # finer floors where they add up over many targets; a few ms on small fields
-    far_t, far_x = far_floors(mission, 0, radius, v1 * scales, cells=min(3000, max(96, 4 * n)))
-    far_t, far_x = far_t - save, np.maximum(far_x - save, 0.0)
+    far_t, far_x90 = far_floors(mission, 0, radius, v1 * scales, cells=min(3000, max(96, 4 * n)))
+    far_t, far_x = far_t - save, np.maximum(far_x90 - save, 0.0)
     hold = np.asarray(mission.hold_time)
     first = float(up.min())
     inter = np.minimum(leg.min(axis=1), far_t)  # least leg out of i to another target
@@ -222,15 +285,18 @@ def sortie_bound(mission: Mission, k: int = 16) -> dict[str, float]:
     # at the faster of the speeds on its way
     kap_mixed = 1.0 / (v1 * scales) + 1.0 / np.maximum(v1 * scales, v2)
     for c, sc in enumerate(scales):
-        xo, x2 = _two_least(leg - flat / (v1 * sc), far_x[:, c])
-        xo, x2 = np.maximum(xo, 0.0), np.maximum(x2, 0.0)
+        xo, _ = _two_least(leg - flat / (v1 * sc), far_x[:, c])
+        xo = np.maximum(xo, 0.0)
+        # by degrees: a target's half of its two legs between targets and its own turn
+        c2, cf, cl = _charges(np.maximum(leg90 - flat / (v1 * sc), 0.0), far_x90[:, c],
+                              turns, save)
         xf = up - h0 / (v1 * sc)  # take-off / landing excess per target
         xl = home - h0 / (v2 * sc)
         x_first = max(float(xf.min()), 0.0)
         x_land = max(float(xl.min()), 0.0)
         kappa = 1.0 / (v1 * sc) + 1.0 / (v2 * sc)
-        pair = 0.5 * (xo + x2)  # by degrees: a target's share of its legs
-        ef, el = xf - 0.5 * x2, xl - 0.5 * x2
+        pair = c2
+        ef, el = xf + cf - c2, xl + cl - c2
         if limit is not None:
             # a sortie holding i works at least sum(hold + xo) - max xo + x_first + x_land
             # + h_i kappa, so sum over it of (hold + xo) / room_i is at most 1
@@ -241,7 +307,7 @@ def sortie_bound(mission: Mission, k: int = 16) -> dict[str, float]:
             rm = limit - float(ef.min()) - float(el.min()) - h0 * kappa
             if rm.min() > 0:
                 weights.append((hold + pair) / rm)
-            rm = limit - float((xf1 - 0.5 * x2).min()) - float((xl1 - 0.5 * x2).min()) \
+            rm = limit - float((xf1 + cf - c2).min()) - float((xl1 + cl - c2).min()) \
                 - h0 * float(kap_mixed[c])
             if rm.min() > 0:
                 weights.append((hold + pair) / rm)
@@ -254,8 +320,8 @@ def sortie_bound(mission: Mission, k: int = 16) -> dict[str, float]:
                       s_all * x_first))
         parts.append((float(pair.sum()), _smallest_sums(ef, n) + _smallest_sums(el, n), c,
                       True, _smallest_sums(xf, n) + _smallest_sums(xl, n)))
-        parts.append((float(pair.sum()), _smallest_sums(xf1 - 0.5 * x2, n)
-                      + _smallest_sums(xl1 - 0.5 * x2, n), len(scales) + c, True,
+        parts.append((float(pair.sum()), _smallest_sums(xf1 + cf - c2, n)
+                      + _smallest_sums(xl1 + cl - c2, n), len(scales) + c, True,
                       _smallest_sums(xf1, n) + _smallest_sums(xl1, n)))
     # the sum over sorties of `far`, at least (every weight family sums to <= 1 a sortie)
     reach = max([reach_of(w, h0) for w in weights], default=float(h0.max()))

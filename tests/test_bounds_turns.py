@@ -1,0 +1,166 @@
+"""The bounds against brute-force optima timed as the vehicle flies: every sortie in its
+best order with its real turns (``Mission.route_leg_times``), not the matrices' 90°."""
+
+from __future__ import annotations
+
+import itertools
+import math
+
+import numpy as np
+import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
+
+from sprayplan import solve
+from sprayplan.bounds import bounds, lower_bound
+from sprayplan.fleet import Drone
+from sprayplan.heights import HeightModel
+from sprayplan.large.bound import sortie_bound, turn_table
+from sprayplan.large.costs import neighbours
+from sprayplan.mission import Mission
+from sprayplan.motion import turns as vehicle_turns
+from sprayplan.validate import validate
+
+from .test_large import _optimum
+
+
+def true_sortie_times(mis: Mission) -> dict[frozenset, float]:
+    """Least flown working time of every feasible sortie (all orders, real turns)."""
+    d = mis.drones[0]
+    hold = mis.hold_time
+    out: dict[frozenset, float] = {}
+    for size in range(1, mis.n + 1):
+        for group in itertools.combinations(range(mis.n), size):
+            if d.tank is not None and float(mis.dose[list(group)].sum()) > d.tank:
+                continue
+            best = min(float(mis.route_leg_times(0, [0, *(i + 1 for i in p), 0]).sum())
+                       for p in itertools.permutations(group))
+            w = best + float(hold[list(group)].sum())
+            if d.sortie_limit is None or w <= d.sortie_limit:
+                out[frozenset(group)] = w
+    return out
+
+
+def grid_field(n: int, seed: int, m: int, *, jitter: float, gap: float, spread: float,
+               heights: bool = False, endurance: float | None = None) -> Mission:
+    """Vehicle-model trees in rows of three (straight-ahead stops are possible, so the
+    turn term matters), ``spread`` m from the base."""
+    rng = np.random.default_rng(seed)
+    i = np.arange(n)
+    pts = np.column_stack([(i % 3) * gap + rng.normal(0, jitter, n),
+                           spread + (i // 3) * 2.0 * gap + rng.normal(0, jitter, n),
+                           rng.uniform(0, 2, n)])
+    d = Drone(speed=5.0, endurance=endurance or float(rng.uniform(50, 140)) + spread / 2,
+              tank=float(rng.uniform(1.0, 2.5)), swap_time=float(rng.uniform(0, 20)),
+              motion="vehicle")
+    return Mission.build([0, 0, 0], pts, drones=[d] * m, spray_time=rng.uniform(0, 4, n),
+                         dose=rng.uniform(0.2, 0.8, n),
+                         heights=HeightModel() if heights else None)
+
+
+def test_turn_table_matches_the_route_turns():
+    """Each entry is the turn term ``route_leg_times`` charges that leg on a path
+    p -> i -> s (and base -> i -> s)."""
+    mis = grid_field(9, 3, 1, jitter=0.4, gap=3.0, spread=10.0)
+    near, _ = neighbours(mis, 4)
+    pair, base = turn_table(mis, 0, near)
+    for i in range(mis.n):
+        for a in range(near.shape[1]):
+            s = int(near[i, a]) + 1
+            leg = mis.route_leg_times(0, [0, i + 1, s])[1] - mis.leg_times(0, [i + 1], [s])[0]
+            assert base[i, a] == pytest.approx(leg, abs=1e-9)
+            for b in range(near.shape[1]):
+                p = int(near[i, b]) + 1
+                if p == s:
+                    assert pair[i, b, a] == math.inf
+                    continue
+                # p -> i -> s after a take-off to p: the leg i -> s carries the turn at i
+                got = mis.route_leg_times(0, [0, p, i + 1, s])[2] - mis.leg_times(0, [i + 1], [s])[0]
+                assert pair[i, b, a] == pytest.approx(got, abs=1e-9)
+    # never below the most a turn can save, and 0 straight ahead saves all of it
+    save = vehicle_turns.max_saving(mis.drones[0].vehicle)
+    assert pair[np.isfinite(pair)].min() >= -save - 1e-12
+
+
+@pytest.mark.parametrize("seed", range(6))
+@pytest.mark.parametrize("heights", [False, True])
+def test_bounds_never_exceed_the_true_time_optimum(seed, heights):
+    """Every bound, with the turns a route really flies, on rows where stops go straight."""
+    rng = np.random.default_rng(seed)
+    n = 5 + seed % 2
+    for draw in itertools.count(700 + 50 * seed):  # the first feasible draw
+        mis = grid_field(n, draw, 1 + seed % 2, jitter=0.05 * (seed % 3), gap=3.0,
+                         spread=float(rng.uniform(0, 40)), heights=heights)
+        try:
+            mis.check_feasible()
+            break
+        except Exception:
+            continue
+    opt = _optimum(mis, true_sortie_times(mis))
+    if not math.isfinite(opt):
+        pytest.skip("no plan")
+    for k in (1, 2, 4):
+        assert 0 < sortie_bound(mis, k=k)["makespan"] <= opt * (1 + 1e-9)
+    for name, value in bounds(mis).items():
+        assert value <= opt * (1 + 1e-9), (name, value, opt)
+
+
+@settings(max_examples=30, deadline=None)
+@given(n=st.integers(2, 6), seed=st.integers(0, 10**6), m=st.integers(1, 2),
+       jitter=st.sampled_from([0.0, 0.01, 0.3, 2.0]), gap=st.floats(0.5, 6.0),
+       spread=st.floats(0.0, 50.0), k=st.integers(1, 5))
+def test_sortie_bound_stays_below_the_true_time_optimum(n, seed, m, jitter, gap, spread, k):
+    mis = grid_field(n, seed, m, jitter=jitter, gap=gap, spread=spread)
+    try:
+        mis.check_feasible()
+    except Exception:
+        return
+    opt = _optimum(mis, true_sortie_times(mis))
+    if not math.isfinite(opt):
+        return
+    got = sortie_bound(mis, k=k)
+    assert 0 < got["makespan"] <= opt * (1 + 1e-9)
+
+
+def test_turn_terms_tighten_the_bound_on_bent_rows():
+    """Trees on a zigzag (every stop a sharp turn): the bound with the turns each stop's
+    neighbours allow is above the one that lets every leg save a straight-ahead turn."""
+    n = 12
+    x = np.arange(n) * 3.0
+    pts = np.column_stack([x, 20.0 + 3.0 * (np.arange(n) % 2), np.zeros(n)])
+    d = Drone(speed=5.0, endurance=300.0, tank=3.0, swap_time=10.0, motion="vehicle")
+    mis = Mission.build([0, 0, 0], pts, drones=[d] * 2, spray_time=np.full(n, 2.0),
+                        dose=np.full(n, 0.5))
+    got = sortie_bound(mis, k=2)
+    import sprayplan.large.bound as bound_mod
+
+    save = vehicle_turns.max_saving(d.vehicle)
+
+    def straight_ahead(mission, drone, near):  # every stop saves the most: the old bound
+        pair, base = orig(mission, drone, near)
+        return np.where(np.isfinite(pair), -save, pair), np.full(base.shape, -save)
+
+    flat = mis.replace()  # a fresh cache
+    orig = bound_mod.turn_table
+    try:
+        bound_mod.turn_table = straight_ahead
+        loose = bound_mod.sortie_bound(flat, k=2)
+    finally:
+        bound_mod.turn_table = orig
+    assert got["makespan"] > loose["makespan"]
+
+
+@settings(max_examples=8, deadline=None)
+@given(seed=st.integers(0, 10**6), n=st.integers(8, 40), m=st.integers(1, 3),
+       heights=st.booleans())
+def test_bound_is_below_every_plan_the_solver_gives(seed, n, m, heights):
+    """Validated plans of the solver (timed with their real turns) never beat the bound."""
+    mis = grid_field(n, seed, m, jitter=0.2, gap=3.0, spread=20.0, heights=heights,
+                     endurance=160.0)
+    try:
+        mis.check_feasible()
+    except Exception:
+        return
+    res = solve(mis, method="memetic", time_limit=1.0, seed=seed % 7)
+    validate(res.plan)
+    assert lower_bound(mis) <= res.plan.metrics.makespan * (1 + 1e-9)
