@@ -117,7 +117,8 @@ def decompose(plan):  # type: ignore[no-untyped-def]
     sortie's flight is its radial part far x kappa (far: its farthest tree from the base,
     horizontally), the take-off and landing legs beyond h / (their speed x ends_scale),
     the legs between trees beyond h / (v1 x scale), and the detour: the rest of its
-    horizontal part. Idle is m x makespan less the work and swaps."""
+    horizontal part. Legs are timed as flown (``Mission.route_leg_times``: the real turn
+    at each stop, as the makespan is). Idle is m x makespan less the work and swaps."""
     from sprayplan.large.bound import sortie_bound, speeds
 
     mission = plan.mission
@@ -135,7 +136,7 @@ def decompose(plan):  # type: ignore[no-untyped-def]
         for s in r.sorties:
             s = np.asarray(s, dtype=np.int64)
             nodes = np.r_[0, s + 1, 0]
-            legs = np.asarray(mission.leg_times(0, nodes[:-1], nodes[1:]))
+            legs = np.asarray(mission.route_leg_times(0, nodes))  # with its real turns
             flat = np.hypot(*(pts[nodes[1:], :2] - pts[nodes[:-1], :2]).T)
             ends = legs[0] - flat[0] / (v1 * es) + legs[-1] - flat[-1] / (v2 * es)
             between = float((legs[1:-1] - flat[1:-1] / (v1 * sc)).sum())

@@ -191,32 +191,36 @@ def turn_table(mission: Mission, drone: int, near: np.ndarray
 
 def _charges(e: np.ndarray, far: np.ndarray, turns: tuple[np.ndarray, np.ndarray] | None,
              save: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """Per target, floors on its share of a sortie's legs between targets (each leg's
-    excess ``e`` (n, k) over the neighbour list, ``far`` beyond it, half to each end)
-    plus the turn term of the leg out of it: as an inner target (c2), as the first (cf:
-    arriving from the base) and as the last (cl: the return has no turn), with
-    cf <= c2 - cl so that a one-target sortie's c2 + (cf - c2) + (cl - c2) is at most 0."""
+    """Per target, floors (>= 0) on its share of a sortie's legs between targets, from
+    each leg's excess ``e`` (n, k) over the neighbour list and ``far`` beyond it: as an
+    inner target (c2), as the first (cf: arriving from the base) and as the last (cl: the
+    return has no turn), with cl <= cf + cl <= c2 (a one-target sortie's
+    c2 + (cf - c2) + (cl - c2) is then at most 0).
+
+    A leg i -> s with its turn term u at i takes e + u >= 0 beyond its length at the top
+    speed (never quicker than that): i gets max(e / 2 + u, 0) of it, s the rest, at least
+    max(0, min(e / 2, e - save)) whatever u (u >= -save); so a target's share is that of
+    the leg in plus the one of the leg out with the turn between them."""
     half = 0.5 * e
-    lo = half.min(axis=1)
     hf = 0.5 * far
     if turns is None:
         a, b = _two_least(e, far)
-        c2 = 0.5 * (a + b)
-        cf = 0.5 * a
-    else:
-        # a leg with its turn is never quicker than its length at the top speed (excess +
-        # turn >= 0): the leg out's half and the turn together are at least -half
-        pair, base = turns
-        c2 = np.full(e.shape[0], np.inf)
-        for r in range(0, e.shape[0], 4096):  # (rows, k, k) at a time
-            sl = slice(r, r + 4096)
-            out = np.maximum(half[sl, None, :] + pair[sl], -half[sl, None, :])
-            c2[sl] = (half[sl, :, None] + out).min(axis=(1, 2))
-        far_out = np.maximum(hf - save, -hf)  # a leg out beyond the list, any turn
-        near_out = np.maximum(half - save, -half).min(axis=1)
-        c2 = np.minimum.reduce([c2, lo + far_out, hf + near_out, hf + far_out])
-        cf = np.minimum(np.maximum(half + base, -half).min(axis=1), far_out)
-    cl = np.minimum(lo, hf)
+        c2, cf = 0.5 * (a + b), 0.5 * a
+        return c2, cf, cf
+    pair, base = turns
+    inn = np.maximum(np.minimum(half, e - save), 0.0)  # (n, k): the leg in from each
+    in_far = np.maximum(np.minimum(hf, far - save), 0.0)
+    out_far = np.maximum(hf - save, 0.0)  # a leg out beyond the list, any turn
+    c2 = np.full(e.shape[0], np.inf)
+    for r in range(0, e.shape[0], 4096):  # (rows, k, k) at a time
+        sl = slice(r, r + 4096)
+        out = np.maximum(half[sl, None, :] + pair[sl], 0.0)
+        c2[sl] = (inn[sl, :, None] + out).min(axis=(1, 2))
+    in_near = inn.min(axis=1)
+    out_near = np.maximum(half - save, 0.0).min(axis=1)
+    c2 = np.minimum.reduce([c2, in_near + out_far, in_far + out_near, in_far + out_far])
+    cf = np.minimum(np.maximum(half + base, 0.0).min(axis=1), out_far)
+    cl = np.minimum(in_near, in_far)
     return c2, np.minimum(cf, c2 - cl), cl
 
 
