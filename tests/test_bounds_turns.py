@@ -16,6 +16,7 @@ from sprayplan.bounds import bounds, lower_bound
 from sprayplan.fleet import Drone
 from sprayplan.heights import HeightModel
 from sprayplan.large.bound import sortie_bound, turn_table
+from sprayplan.large.bound_mixed import mixed_bound
 from sprayplan.large.costs import neighbours
 from sprayplan.mission import Mission
 from sprayplan.motion import turns as vehicle_turns
@@ -24,16 +25,17 @@ from sprayplan.validate import validate
 from .test_large import _optimum
 
 
-def true_sortie_times(mis: Mission) -> dict[frozenset, float]:
-    """Least flown working time of every feasible sortie (all orders, real turns)."""
-    d = mis.drones[0]
+def true_sortie_times(mis: Mission, drone: int = 0) -> dict[frozenset, float]:
+    """Least flown working time of every feasible sortie of ``drone`` (all orders, real
+    turns)."""
+    d = mis.drones[drone]
     hold = mis.hold_time
     out: dict[frozenset, float] = {}
     for size in range(1, mis.n + 1):
         for group in itertools.combinations(range(mis.n), size):
             if d.tank is not None and float(mis.dose[list(group)].sum()) > d.tank:
                 continue
-            best = min(float(mis.route_leg_times(0, [0, *(i + 1 for i in p), 0]).sum())
+            best = min(float(mis.route_leg_times(drone, [0, *(i + 1 for i in p), 0]).sum())
                        for p in itertools.permutations(group))
             w = best + float(hold[list(group)].sum())
             if d.sortie_limit is None or w <= d.sortie_limit:
@@ -164,3 +166,66 @@ def test_bound_is_below_every_plan_the_solver_gives(seed, n, m, heights):
     res = solve(mis, method="memetic", time_limit=1.0, seed=seed % 7)
     validate(res.plan)
     assert lower_bound(mis) <= res.plan.metrics.makespan * (1 + 1e-9)
+
+
+def true_fleet_optimum(mis: Mission) -> float:
+    """Least makespan of a (mixed) fleet over every assignment of targets to drones, each
+    drone's set cut into its best sorties (real turns) with a swap between each two."""
+    n, m = mis.n, mis.m
+    own: list[dict[frozenset, float]] = []
+    for k in range(m):
+        sortie = true_sortie_times(mis, k)
+        swap = mis.drones[k].swap_time
+        best: dict[frozenset, float] = {frozenset(): 0.0}
+        for size in range(1, n + 1):
+            for c in itertools.combinations(range(n), size):
+                s = frozenset(c)
+                low = min(s)
+                best[s] = min((w + (best[s - part] + swap if s - part else 0.0)
+                               for part, w in sortie.items() if low in part and part <= s),
+                              default=math.inf)
+        own.append(best)
+    return min(max(own[k][frozenset(i for i in range(n) if who[i] == k)] for k in range(m))
+               for who in itertools.product(range(m), repeat=n))
+
+
+@pytest.mark.parametrize("seed", range(8))
+def test_mixed_bounds_never_exceed_the_true_time_optimum(seed):
+    """Two vehicle-model types (speed, battery, tank and swap differ) on rows of trees:
+    the assignment programme and every other mixed bound stay below the optimum."""
+    rng = np.random.default_rng(900 + seed)
+    for draw in itertools.count():
+        n = 4 + seed % 2
+        base = grid_field(n, 40 * seed + draw, 1, jitter=0.1, gap=3.0,
+                          spread=float(rng.uniform(0, 30)), endurance=float(rng.uniform(80, 150)))
+        a = base.drones[0]
+        b = Drone(speed=a.speed * float(rng.uniform(0.5, 0.9)),
+                  endurance=a.endurance * float(rng.uniform(0.7, 1.2)),
+                  tank=a.tank * float(rng.uniform(0.5, 1.0)),
+                  swap_time=float(rng.uniform(0, 20)), motion="vehicle")
+        mis = base.replace(drones=(a, b) if seed % 2 else (a, a, b))
+        try:
+            mis.check_feasible()
+            break
+        except Exception:
+            continue
+    opt = true_fleet_optimum(mis)
+    assert math.isfinite(opt)
+    got = mixed_bound(mis)
+    assert "assignment" in got
+    for name, value in got.items():
+        assert value <= opt * (1 + 1e-9), (name, value, opt)
+
+
+def test_assignment_bound_weighs_a_slow_type():
+    """When one type is much slower the assignment programme sends the work to the
+    faster one, and says the fleet is slower than four fast drones (the strongest-drone
+    bound)."""
+    rng = np.random.default_rng(5)
+    pts = np.column_stack([rng.uniform(0, 60, 40), rng.uniform(80, 140, 40), np.zeros(40)])
+    fast = Drone(speed=6.0, endurance=300.0, tank=4.0, swap_time=30.0, motion="vehicle")
+    slow = Drone(speed=1.5, endurance=300.0, tank=4.0, swap_time=30.0, motion="vehicle")
+    mis = Mission.build([0, 0, 0], pts, drones=[fast, fast, slow, slow],
+                        spray_time=np.full(40, 3.0), dose=np.full(40, 0.5))
+    got = mixed_bound(mis)
+    assert got["assignment"] > got["sorties"] * 1.05

@@ -34,6 +34,7 @@ from __future__ import annotations
 
 import math
 from collections.abc import Callable
+from dataclasses import dataclass
 
 import numpy as np
 
@@ -364,3 +365,45 @@ def sortie_bound(mission: Mission, k: int = 16) -> dict[str, float]:
 def large_lower_bound(mission: Mission) -> float:
     """The sparse sorties bound on the makespan (uniform fleet)."""
     return sortie_bound(mission)["makespan"]
+
+
+@dataclass(frozen=True)
+class DegreeTerms:
+    """One motion class's by-degrees floors at each speed scale c (``SCALES``): a sortie
+    R of it works at least sum over R of ``share[c]`` + far(R) ``kappa[c]`` + ``ends[c]``
+    (``ends``: the least take-off and the least landing adjustment; see ``sortie_bound``)."""
+
+    share: np.ndarray  # (c, n): hold + the target's share of the legs between targets
+    ends: np.ndarray  # (c,)
+    kappa: np.ndarray  # (c,)
+    h0: np.ndarray  # (n,): horizontal distance from the base
+
+
+def degree_terms(mission: Mission, drone: int, k: int = 16) -> DegreeTerms:
+    """The by-degrees terms of ``sortie_bound`` for ``drone``'s motion class (its legs,
+    speeds and turns; no limit or tank)."""
+    n = mission.n
+    pts = np.asarray(mission.flight_points)
+    near, radius, fwd, back = neighbour_times(mission, drone, k)
+    v1, v2 = speeds(mission, drone)
+    rows = np.repeat(np.arange(1, n + 1), near.shape[1])
+    flat = np.hypot(*(pts[near.ravel() + 1, :2] - pts[rows, :2]).T).reshape(near.shape)
+    save, save_home = mission.turn_saving(drone)
+    turns = turn_table(mission, drone, near)
+    tgt = np.arange(1, n + 1)
+    zero = np.zeros(n, dtype=np.int64)
+    up = mission.leg_times(drone, zero, tgt)
+    home = mission.leg_times(drone, tgt, zero) - save_home
+    h0 = np.hypot(*(pts[1:, :2] - pts[0, :2]).T)
+    scales = np.asarray(SCALES)
+    _, far_x = far_floors(mission, drone, radius, v1 * scales, cells=min(3000, max(96, 4 * n)))
+    hold = np.asarray(mission.hold_time)
+    share, ends = [], []
+    for c, sc in enumerate(scales):
+        c2, cf, cl = _charges(np.maximum(np.minimum(fwd, back) - flat / (v1 * sc), 0.0),
+                              far_x[:, c], turns, save)
+        xf, xl = up - h0 / (v1 * sc), home - h0 / (v2 * sc)
+        share.append(hold + c2)
+        ends.append(float((xf + cf - c2).min()) + float((xl + cl - c2).min()))
+    return DegreeTerms(np.asarray(share), np.asarray(ends),
+                       1.0 / (v1 * scales) + 1.0 / (v2 * scales), h0)

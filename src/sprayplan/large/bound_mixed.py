@@ -17,6 +17,13 @@
   litre (S_t >= sum dose x / tank), keep within the limit (sum c x + f S <= S L) and cost
   max(0, S_t - m_t) swaps, so sum_i c_it x_it + f_t S_t + swap_t Y_t <= m_t T with
   Y_t >= S_t - m_t: its least T (a relaxation of every plan) bounds the makespan.
+  With limits it also has, per type and speed scale, the by-degrees rows of
+  ``bound.degree_terms`` (``sortie_bound``'s: a target's hold and share of the legs
+  between targets with its turn, the sortie's least take-off and landing part), each
+  with the radial part kappa h w for every weight family that sums to at most 1 over a
+  sortie of that type (the tank's; the battery's, share / room with the room a sortie
+  that far leaves), and S_t at least each family's sum: each class's own work rate,
+  tank and battery, the work split between the classes by the programme.
 - The strongest drone: when the drones differ only in speed, limits, tanks and swaps, a
   fleet of m drones with the top speed, the longest limit, the largest tank and the
   shortest swap flies every plan of the fleet no slower (a leg's time does not grow with
@@ -36,7 +43,7 @@ import numpy as np
 
 from ..fleet import Drone
 from ..mission import Mission
-from .bound import far_floors
+from .bound import DegreeTerms, degree_terms, far_floors
 from .costs import neighbour_times, top_speed
 
 K = 16
@@ -122,6 +129,7 @@ def assignment_bound(mission: Mission) -> float:
     h0 = np.hypot(*(pts[1:, :2] - pts[0, :2]).T)
     dose = np.asarray(mission.dose, dtype=np.float64)
     terms: dict[Any, Terms] = {}
+    degrees: dict[Any, DegreeTerms] = {}
     ok = capable(mission, kinds)
     # variables: x (type-major, nt * n), then per type S, Y, W; then T
     nx = nt * n
@@ -152,6 +160,20 @@ def assignment_bound(mission: Mission) -> float:
         w = dose / kd.tank if math.isfinite(kd.tank) else np.zeros(n)
         row([(xs, tm.out), (si, tm.takeoff), (wi, -1.0)], 0.0)  # W >= out-leg form
         row([(xs, tm.excess + tm.kappa * h0 * w), (si, tm.first), (wi, -1.0)], 0.0)  # radial
+        if n >= 2:  # by degrees, at each speed scale, with every weight family
+            if key not in degrees:
+                degrees[key] = degree_terms(mission, kd.rep)
+            dg = degrees[key]
+            for c in range(dg.kappa.shape[0]):
+                families = [w] if math.isfinite(kd.tank) else []
+                if math.isfinite(kd.limit):
+                    rm = kd.limit - dg.ends[c] - dg.h0 * dg.kappa[c]
+                    if rm.min() > 0:
+                        families.append(dg.share[c] / rm)
+                        row([(xs, families[-1]), (si, -1.0)], 0.0)  # S >= its sum
+                for f in families or [np.zeros(n)]:
+                    row([(xs, dg.share[c] + dg.kappa[c] * dg.h0 * f), (si, dg.ends[c]),
+                         (wi, -1.0)], 0.0)
         row([(wi, 1.0), (yi, kd.swap), (ti, -m_t)], 0.0)  # work + swaps within m_t T
         row([(si, 1.0), (yi, -1.0)], m_t)  # Y >= S - m_t
         if math.isfinite(kd.tank):  # the sorties carry every litre
@@ -222,6 +244,8 @@ def mixed_bound(mission: Mission) -> dict[str, float]:
                     for d in drones if d.sortie_limit is not None) + 1.0
     out["work"] = _least_t(lambda t: sum(_work_capacity(t, d.sortie_limit, d.swap_time)
                                          for d in drones) >= work * (1 - 1e-12), hi)
+    if mission.has_limits:
+        out["assignment"] = assignment_bound(mission)
     best = strongest(mission)
     if best is not None and mission.has_limits and mission.n >= 2:
         from .bound import sortie_bound
@@ -232,7 +256,7 @@ def mixed_bound(mission: Mission) -> dict[str, float]:
             if key in ("points", "legs") or (isinstance(key, tuple) and best.motion_key in key):
                 strong._cache.setdefault(key, value)
         out["sorties"] = sortie_bound(strong)["makespan"]
-    else:  # (the radial bound above is the stronger where it holds)
+    elif not mission.has_limits:
         out["assignment"] = assignment_bound(mission)
     return out
 
