@@ -39,8 +39,8 @@ from dataclasses import dataclass
 import numpy as np
 
 from .. import motion as vehicle_motion
-from ..motion import turns as vehicle_turns
 from ..mission import Mission
+from ..motion import turns as vehicle_turns
 from .costs import neighbour_times, top_speed
 
 
@@ -172,7 +172,7 @@ def turn_table(mission: Mission, drone: int, near: np.ndarray
     if save <= 0:
         return None
     pts = np.asarray(mission.flight_points[:, :2], dtype=np.float64)
-    n, kk = near.shape
+    kk = near.shape[1]
     d = pts[near + 1] - pts[1:, None, :]  # (n, k, 2): i -> neighbour
     moving = np.hypot(d[..., 0], d[..., 1]) > vehicle_turns.HORIZONTAL_EPS
     hd = vehicle_turns.headings(d[..., 0], d[..., 1])
