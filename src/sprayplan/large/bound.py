@@ -26,6 +26,13 @@ over the S that the tank (S tank >= litres), the battery (S limit >= W(S), and t
 weights' sums) and the targets (S <= n) allow. The plain degree bound (hold + least
 out-leg of every target + S least take-offs) is taken when larger.
 
+Under the vehicle model a known route charges each stop its real heading change, down
+to ``Mission.turn_saving`` below the matrices' 90°. The plain and out-leg forms take that
+saving off every leg; the degree count charges each target the turn its leg out makes
+(``turn_table``: for every pair of neighbour-list legs in and out, the turn between them;
+the most saving where a leg leaves the list), so only stops whose neighbours line up
+straight ahead save it all (``_charges``).
+
 ``far_floors`` rests on one property of the leg model, which tests check on a grid: a
 leg's time does not drop when its horizontal length or its height change grows.
 """
