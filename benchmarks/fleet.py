@@ -6,7 +6,10 @@ For m = 2..4 drones it compares, side by side in one run:
   unlimited), each drone's tour cut greedily wherever the next tree would run the
   battery (less reserve) or the tank out;
 - split: the same tours, each cut by the optimal multi-sortie split for its drone;
-- METHOD: the multi-sortie plan of each method (greedy, memetic when present...);
+- METHOD: the multi-sortie plan of each method (greedy, memetic when present...); above
+  ``large.SORTIES_N`` trees memetic plans these missions on the sparse large-field path
+  (target moves between sorties), and "memetic dense" is its dense search on the same
+  mission, for comparison;
 - the lower bound (bounds.py: MST work, sorties needed, forced swaps).
 
 Drones: the ``t40`` preset (7 min hover at full load, 40 L tank, 7 m/s, 60 s swap) with a
@@ -18,9 +21,12 @@ Drones: the ``t40`` preset (7 min hover at full load, 40 L tank, 7 m/s, 60 s swa
 from __future__ import annotations
 
 import argparse
+import contextlib
 import dataclasses
 import time
+from collections.abc import Iterator
 
+import sprayplan.large as large
 from sprayplan import solve
 from sprayplan.bounds import lower_bound, sorties_needed
 from sprayplan.demo import demo_mission
@@ -46,6 +52,17 @@ def relaxed(mission: Mission) -> Mission:
     """The same mission with unlimited batteries and tanks (what a single-sortie planner sees)."""
     return mission.replace(drones=tuple(dataclasses.replace(d, endurance=None, reserve=0.0,
                                                             tank=None) for d in mission.drones))
+
+
+@contextlib.contextmanager
+def dense_path() -> Iterator[None]:
+    """Plan below ``large.LARGE_N`` on the dense path, as before ``SORTIES_N``."""
+    before = large.SORTIES_N
+    large.SORTIES_N = large.LARGE_N
+    try:
+        yield
+    finally:
+        large.SORTIES_N = before
 
 
 def row(name: str, plan: Plan, lb: float, base: float | None, secs: float) -> str:
@@ -87,6 +104,13 @@ def main() -> None:
             t0 = time.perf_counter()
             res = solve(mission, method, time_limit=args.time, seed=args.seed)
             print(row(method, validate(res.plan), lb, base, time.perf_counter() - t0))
+            if method == "memetic" and large.is_large(mission) and mission.n <= large.LARGE_N:
+                with dense_path():
+                    t0 = time.perf_counter()
+                    res = solve(fleet_mission(args.n, m), method, time_limit=args.time,
+                                seed=args.seed)
+                print(row("memetic dense", validate(res.plan), lb, base,
+                          time.perf_counter() - t0))
 
 
 if __name__ == "__main__":

@@ -1,6 +1,7 @@
 """Planning large fields without any dense n x n matrix.
 
-Above ``LARGE_N`` targets a uniform fleet is planned here: leg costs come from the one
+Above ``LARGE_N`` targets (``SORTIES_N`` when it must fly more sorties than drones) a
+uniform fleet is planned here: leg costs come from the one
 ``Mission.leg_time`` model, evaluated only for the legs a k-d tree's neighbour lists and
 the base need (``costs.py``); tours are cut into sorties by a sparse split, improved by
 target moves between sorties (``_kernels/cvrp.py``) and the sorties assigned to drones by
@@ -15,6 +16,7 @@ from __future__ import annotations
 from ..mission import Mission
 
 LARGE_N = 3000  # above this many targets the sparse paths plan (memetic)
+SORTIES_N = 1000  # above this many, also a uniform fleet that must fly more sorties than drones
 
 
 def one_type(mission: Mission) -> bool:
@@ -25,10 +27,25 @@ def one_type(mission: Mission) -> bool:
                for d in mission.drones)
 
 
+def many_sorties(mission: Mission) -> bool:
+    """True when no plan can fly one sortie per drone: the litres fill more than m tanks,
+    or the holds alone take more than m sorties' working time."""
+    d = mission.drones[0]
+    m = mission.m
+    if d.tank is not None and mission.total_dose > m * d.tank * (1 + 1e-9):
+        return True
+    return d.sortie_limit is not None and \
+        float(mission.hold_time.sum()) > m * d.sortie_limit * (1 + 1e-9)
+
+
 def is_large(mission: Mission) -> bool:
-    """True when ``mission`` is planned by the sparse path of ``solve.py`` (many targets,
-    one drone type)."""
-    return mission.n > LARGE_N and one_type(mission)
+    """True when ``mission`` is planned by the sparse path of ``solve.py``: one drone type
+    and many targets (above ``LARGE_N``, or above ``SORTIES_N`` when it must fly more
+    sorties than drones, where the sparse target moves between sorties plan better than
+    the dense search: benchmarks/fleet.py)."""
+    if not one_type(mission):
+        return False
+    return mission.n > LARGE_N or (mission.n > SORTIES_N and many_sorties(mission))
 
 
 def is_large_mixed(mission: Mission) -> bool:
