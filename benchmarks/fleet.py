@@ -10,7 +10,11 @@ For m = 2..4 drones it compares, side by side in one run:
   ``large.SORTIES_N`` trees memetic plans these missions on the sparse large-field path
   (target moves between sorties), and "memetic dense" is its dense search on the same
   mission, for comparison;
-- the lower bound (bounds.py: MST work, sorties needed, forced swaps).
+- PyVRP (HGS, with the bench extra: ``pip install -e '.[bench]'``) on the same mission,
+  as benchmarks/orchard.py runs it (its routes are sorties, scheduled on the drones);
+- the lower bound (bounds.py: MST work, sorties needed, forced swaps; the radial sorties
+  bound of large/bound.py), and memetic's plan beside it in the same parts
+  (benchmarks/orchard.py ``decompose``: the side that holds the gap).
 
 Drones: the ``t40`` preset (7 min hover at full load, 40 L tank, 7 m/s, 60 s swap) with a
 30 s reserve. Trees: 0.1 L each, sprayed at an assumed 6 L/min (1 s per tree).
@@ -23,8 +27,11 @@ from __future__ import annotations
 import argparse
 import contextlib
 import dataclasses
+import importlib.util
 import time
 from collections.abc import Iterator
+
+from orchard import decompose, print_parts, pyvrp_plan  # (benchmarks/ is on the path)
 
 import sprayplan.large as large
 from sprayplan import solve
@@ -81,6 +88,7 @@ def main() -> None:
     ap.add_argument("--seed", type=int, default=0)
     args = ap.parse_args()
     methods = [x for x in ("greedy", "memetic", "hierarchical") if x in METHODS]
+    has_pyvrp = importlib.util.find_spec("pyvrp") is not None  # the bench extra
     single_method = DEFAULT_METHOD
     print(f"demo field, {args.n} trees x 0.1 L, t40 drones (reserve 30 s); single-sortie plans "
           f"by {single_method}; {args.time:g} s per solve")
@@ -100,10 +108,13 @@ def main() -> None:
         print(row("naive cut", naive, lb, base, t_single))
         split = validate(Plan.from_sorties(mission, split_each(mission, tours)).oriented())
         print(row("split per drone", split, lb, base, t_single))
+        parts = None
         for method in methods:
             t0 = time.perf_counter()
             res = solve(mission, method, time_limit=args.time, seed=args.seed)
             print(row(method, validate(res.plan), lb, base, time.perf_counter() - t0))
+            if method == "memetic":
+                parts = decompose(res.plan)
             if method == "memetic" and large.is_large(mission) and mission.n <= large.LARGE_N:
                 with dense_path():
                     t0 = time.perf_counter()
@@ -111,6 +122,16 @@ def main() -> None:
                                 seed=args.seed)
                 print(row("memetic dense", validate(res.plan), lb, base,
                           time.perf_counter() - t0))
+        if has_pyvrp:
+            t0 = time.perf_counter()
+            try:
+                res = pyvrp_plan(mission, args.time, args.seed)
+                print(row("pyvrp (HGS)", validate(res.plan), lb, base, time.perf_counter() - t0))
+            except Exception as exc:  # a peer's failure is a row, not the end of the table
+                print(f"{'pyvrp (HGS)':<18} {type(exc).__name__}: {exc}")
+        if parts is not None:
+            print("memetic's plan and the bound, in drone-seconds:")
+            print_parts(parts, m * lb)
 
 
 if __name__ == "__main__":
