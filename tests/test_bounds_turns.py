@@ -3,6 +3,7 @@ best order with its real turns (``Mission.route_leg_times``), not the matrices' 
 
 from __future__ import annotations
 
+import dataclasses
 import itertools
 import math
 
@@ -229,3 +230,21 @@ def test_assignment_bound_weighs_a_slow_type():
                         spray_time=np.full(40, 3.0), dose=np.full(40, 0.5))
     got = mixed_bound(mis)
     assert got["assignment"] > got["sorties"] * 1.05
+
+
+def test_sorties_needed_on_a_field_the_sparse_path_plans(monkeypatch):
+    """Its bounds are the sparse sorties bound alone: the work bound is that bound's least
+    total work, below the brute-force optimum's, and the sorties count follows from it."""
+    import sprayplan.large as large
+    from sprayplan.bounds import sorties_needed, total_work_bound
+
+    monkeypatch.setattr(large, "LARGE_N", 3)
+    mis = grid_field(6, 11, 1, jitter=0.1, gap=3.0, spread=20.0, endurance=110.0)
+    mis = mis.replace(drones=(dataclasses.replace(mis.drones[0], swap_time=0.0),))
+    mis.check_feasible()
+    values = bounds(mis)
+    assert list(values) == ["large_sorties"]
+    work = total_work_bound(values, mis)
+    least = _optimum(mis, true_sortie_times(mis))  # one drone, no swaps: the least work
+    assert float(mis.hold_time.sum()) < work <= least * (1 + 1e-9)
+    assert sorties_needed(mis) >= 2  # the holds alone fit one sortie: the legs do not

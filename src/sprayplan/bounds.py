@@ -285,6 +285,12 @@ def total_work_bound(values: dict[str, float], mission: Mission) -> float:
     w = [values[name] * mission.m for name in ("spanning_tree", "held_karp") if name in values]
     if "m_tree" in values:
         w.append(values["m_tree"] * k)
+    if not w:  # a large field's bounds: the sorties bound's least total work (one type)
+        from .large import one_type
+        from .large.bound import sortie_bound
+
+        w.append(sortie_bound(mission)["least_work"] if mission.n >= 2 and mission.has_limits
+                 and one_type(mission) else float(mission.hold_time.sum()))
     return max(w)
 
 

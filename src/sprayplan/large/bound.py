@@ -233,6 +233,11 @@ def _charges(e: np.ndarray, far: np.ndarray, turns: tuple[np.ndarray, np.ndarray
 
 
 def sortie_bound(mission: Mission, k: int = 16) -> dict[str, float]:
+    """The sorties bound and its parts (``_sortie_bound``), cached per mission."""
+    return dict(mission._cached(("sortie bound", k), lambda: _sortie_bound(mission, k)))
+
+
+def _sortie_bound(mission: Mission, k: int) -> dict[str, float]:
     """The parts of the bound (see the module doc) for a uniform fleet: ``total_work`` W,
     ``sorties`` S, ``farthest`` (the hardest single target's sortie), ``makespan``, and
     its decomposition at the bound's S: ``hold``, ``ends`` (take-off and landing legs
@@ -250,7 +255,8 @@ def sortie_bound(mission: Mission, k: int = 16) -> dict[str, float]:
     targets each meet two legs, at least their two least, and the two ends one (the
     sortie's first and last targets then carry their own take-off / landing excess, the
     S least of those over all targets for S sorties). W is a function of S; the bound is
-    the least makespan over every S that the battery, the tank and the targets allow."""
+    the least makespan over every S that the battery, the tank and the targets allow;
+    ``least_work`` is the least W(S) over them (every plan works at least that)."""
     d = mission.drones[0]
     n, m = mission.n, mission.m
     pts = np.asarray(mission.flight_points)
@@ -366,7 +372,7 @@ def sortie_bound(mission: Mission, k: int = 16) -> dict[str, float]:
             "makespan": makespan, "hold": float(hold.sum()), "ends": float(pure[s]),
             "between": between, "radial": rad, "swaps": float(swaps[s]), "scale": sc,
             "ends_scale": ends_scale, "kappa": float(kap[c]) if radial else 0.0,
-            "by_degrees": by_degrees}
+            "by_degrees": by_degrees, "least_work": float(work[ok].min())}
 
 
 def large_lower_bound(mission: Mission) -> float:
