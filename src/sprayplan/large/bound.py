@@ -26,6 +26,13 @@ over the S that the tank (S tank >= litres), the battery (S limit >= W(S), and t
 weights' sums) and the targets (S <= n) allow. The plain degree bound (hold + least
 out-leg of every target + S least take-offs) is taken when larger.
 
+Under the vehicle model a known route charges each stop its real heading change, down
+to ``Mission.turn_saving`` below the matrices' 90°. The plain and out-leg forms take that
+saving off every leg; the degree count charges each target the turn its leg out makes
+(``turn_table``: for every pair of neighbour-list legs in and out, the turn between them;
+the most saving where a leg leaves the list), so only stops whose neighbours line up
+straight ahead save it all (``_charges``).
+
 ``far_floors`` rests on one property of the leg model, which tests check on a grid: a
 leg's time does not drop when its horizontal length or its height change grows.
 """
@@ -34,11 +41,13 @@ from __future__ import annotations
 
 import math
 from collections.abc import Callable
+from dataclasses import dataclass
 
 import numpy as np
 
 from .. import motion as vehicle_motion
 from ..mission import Mission
+from ..motion import turns as vehicle_turns
 from .costs import neighbour_times, top_speed
 
 
@@ -159,7 +168,76 @@ def _two_least(x: np.ndarray, floor: np.ndarray) -> tuple[np.ndarray, np.ndarray
     return a, np.where(np.isfinite(b), b, a)  # no second leg: never an inner target
 
 
+def turn_table(mission: Mission, drone: int, near: np.ndarray
+               ) -> tuple[np.ndarray, np.ndarray] | None:
+    """The turn term (seconds beyond the matrices' 90 degrees, ``motion.turns``) of the
+    leg out of each target i: (n, k, k) arriving from neighbour p and leaving to
+    neighbour s (inf where p = s), and (n, k) arriving from the base; None when no turn
+    is known (the paper's model). Where a leg of the pair is vertical (no heading) it is
+    the most any turn saves."""
+    save = mission.turn_saving(drone)[0]
+    if save <= 0:
+        return None
+    pts = np.asarray(mission.flight_points[:, :2], dtype=np.float64)
+    kk = near.shape[1]
+    d = pts[near + 1] - pts[1:, None, :]  # (n, k, 2): i -> neighbour
+    moving = np.hypot(d[..., 0], d[..., 1]) > vehicle_turns.HORIZONTAL_EPS
+    hd = vehicle_turns.headings(d[..., 0], d[..., 1])
+    db = pts[1:] - pts[0]
+    from_base = np.hypot(db[:, 0], db[:, 1]) > vehicle_turns.HORIZONTAL_EPS
+    hb = vehicle_turns.headings(db[:, 0], db[:, 1])  # the take-off's heading into i
+
+    def extra(turn: np.ndarray, known: np.ndarray) -> np.ndarray:
+        return np.where(known, save * (turn / 90.0 - 1.0), -save)
+
+    pair = extra(vehicle_turns.turn_between(hd[:, :, None] + 180.0, hd[:, None, :]),
+                 moving[:, :, None] & moving[:, None, :])
+    pair[:, np.arange(kk), np.arange(kk)] = np.inf
+    base = extra(vehicle_turns.turn_between(hb[:, None], hd), from_base[:, None] & moving)
+    return pair, base
+
+
+def _charges(e: np.ndarray, far: np.ndarray, turns: tuple[np.ndarray, np.ndarray] | None,
+             save: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Per target, floors (>= 0) on its share of a sortie's legs between targets, from
+    each leg's excess ``e`` (n, k) over the neighbour list and ``far`` beyond it: as an
+    inner target (c2), as the first (cf: arriving from the base) and as the last (cl: the
+    return has no turn), with cl <= cf + cl <= c2 (a one-target sortie's
+    c2 + (cf - c2) + (cl - c2) is then at most 0).
+
+    A leg i -> s with its turn term u at i takes e + u >= 0 beyond its length at the top
+    speed (never quicker than that): i gets max(e / 2 + u, 0) of it, s the rest, at least
+    max(0, min(e / 2, e - save)) whatever u (u >= -save); so a target's share is that of
+    the leg in plus the one of the leg out with the turn between them."""
+    half = 0.5 * e
+    hf = 0.5 * far
+    if turns is None:
+        a, b = _two_least(e, far)
+        c2, cf = 0.5 * (a + b), 0.5 * a
+        return c2, cf, cf
+    pair, base = turns
+    inn = np.maximum(np.minimum(half, e - save), 0.0)  # (n, k): the leg in from each
+    in_far = np.maximum(np.minimum(hf, far - save), 0.0)
+    out_far = np.maximum(hf - save, 0.0)  # a leg out beyond the list, any turn
+    c2 = np.full(e.shape[0], np.inf)
+    for r in range(0, e.shape[0], 4096):  # (rows, k, k) at a time
+        sl = slice(r, r + 4096)
+        out = np.maximum(half[sl, None, :] + pair[sl], 0.0)
+        c2[sl] = (inn[sl, :, None] + out).min(axis=(1, 2))
+    in_near = inn.min(axis=1)
+    out_near = np.maximum(half - save, 0.0).min(axis=1)
+    c2 = np.minimum.reduce([c2, in_near + out_far, in_far + out_near, in_far + out_far])
+    cf = np.minimum(np.maximum(half + base, 0.0).min(axis=1), out_far)
+    cl = np.minimum(in_near, in_far)
+    return c2, np.minimum(cf, c2 - cl), cl
+
+
 def sortie_bound(mission: Mission, k: int = 16) -> dict[str, float]:
+    """The sorties bound and its parts (``_sortie_bound``), cached per mission."""
+    return dict(mission._cached(("sortie bound", k), lambda: _sortie_bound(mission, k)))
+
+
+def _sortie_bound(mission: Mission, k: int) -> dict[str, float]:
     """The parts of the bound (see the module doc) for a uniform fleet: ``total_work`` W,
     ``sorties`` S, ``farthest`` (the hardest single target's sortie), ``makespan``, and
     its decomposition at the bound's S: ``hold``, ``ends`` (take-off and landing legs
@@ -177,7 +255,8 @@ def sortie_bound(mission: Mission, k: int = 16) -> dict[str, float]:
     targets each meet two legs, at least their two least, and the two ends one (the
     sortie's first and last targets then carry their own take-off / landing excess, the
     S least of those over all targets for S sorties). W is a function of S; the bound is
-    the least makespan over every S that the battery, the tank and the targets allow."""
+    the least makespan over every S that the battery, the tank and the targets allow;
+    ``least_work`` is the least W(S) over them (every plan works at least that)."""
     d = mission.drones[0]
     n, m = mission.n, mission.m
     pts = np.asarray(mission.flight_points)
@@ -187,7 +266,9 @@ def sortie_bound(mission: Mission, k: int = 16) -> dict[str, float]:
     rows = np.repeat(np.arange(1, n + 1), kk)
     cols = near.ravel() + 1
     save, save_home = mission.turn_saving(0)  # a known turn may beat the matrices' 90°
-    leg = np.minimum(fwd, back) - save
+    leg90 = np.minimum(fwd, back)
+    leg = leg90 - save
+    turns = turn_table(mission, 0, near)
     flat = np.hypot(*(pts[cols, :2] - pts[rows, :2]).T).reshape(n, kk)
     tgt = np.arange(1, n + 1)
     zero = np.zeros(n, dtype=np.int64)
@@ -196,8 +277,8 @@ def sortie_bound(mission: Mission, k: int = 16) -> dict[str, float]:
     h0 = np.hypot(*(pts[1:, :2] - pts[0, :2]).T)
     scales = np.asarray(SCALES)
     # finer floors where they add up over many targets; a few ms on small fields
-    far_t, far_x = far_floors(mission, 0, radius, v1 * scales, cells=min(3000, max(96, 4 * n)))
-    far_t, far_x = far_t - save, np.maximum(far_x - save, 0.0)
+    far_t, far_x90 = far_floors(mission, 0, radius, v1 * scales, cells=min(3000, max(96, 4 * n)))
+    far_t, far_x = far_t - save, np.maximum(far_x90 - save, 0.0)
     hold = np.asarray(mission.hold_time)
     first = float(up.min())
     inter = np.minimum(leg.min(axis=1), far_t)  # least leg out of i to another target
@@ -222,15 +303,18 @@ def sortie_bound(mission: Mission, k: int = 16) -> dict[str, float]:
     # at the faster of the speeds on its way
     kap_mixed = 1.0 / (v1 * scales) + 1.0 / np.maximum(v1 * scales, v2)
     for c, sc in enumerate(scales):
-        xo, x2 = _two_least(leg - flat / (v1 * sc), far_x[:, c])
-        xo, x2 = np.maximum(xo, 0.0), np.maximum(x2, 0.0)
+        xo, _ = _two_least(leg - flat / (v1 * sc), far_x[:, c])
+        xo = np.maximum(xo, 0.0)
+        # by degrees: a target's half of its two legs between targets and its own turn
+        c2, cf, cl = _charges(np.maximum(leg90 - flat / (v1 * sc), 0.0), far_x90[:, c],
+                              turns, save)
         xf = up - h0 / (v1 * sc)  # take-off / landing excess per target
         xl = home - h0 / (v2 * sc)
         x_first = max(float(xf.min()), 0.0)
         x_land = max(float(xl.min()), 0.0)
         kappa = 1.0 / (v1 * sc) + 1.0 / (v2 * sc)
-        pair = 0.5 * (xo + x2)  # by degrees: a target's share of its legs
-        ef, el = xf - 0.5 * x2, xl - 0.5 * x2
+        pair = c2
+        ef, el = xf + cf - c2, xl + cl - c2
         if limit is not None:
             # a sortie holding i works at least sum(hold + xo) - max xo + x_first + x_land
             # + h_i kappa, so sum over it of (hold + xo) / room_i is at most 1
@@ -241,7 +325,7 @@ def sortie_bound(mission: Mission, k: int = 16) -> dict[str, float]:
             rm = limit - float(ef.min()) - float(el.min()) - h0 * kappa
             if rm.min() > 0:
                 weights.append((hold + pair) / rm)
-            rm = limit - float((xf1 - 0.5 * x2).min()) - float((xl1 - 0.5 * x2).min()) \
+            rm = limit - float((xf1 + cf - c2).min()) - float((xl1 + cl - c2).min()) \
                 - h0 * float(kap_mixed[c])
             if rm.min() > 0:
                 weights.append((hold + pair) / rm)
@@ -254,8 +338,8 @@ def sortie_bound(mission: Mission, k: int = 16) -> dict[str, float]:
                       s_all * x_first))
         parts.append((float(pair.sum()), _smallest_sums(ef, n) + _smallest_sums(el, n), c,
                       True, _smallest_sums(xf, n) + _smallest_sums(xl, n)))
-        parts.append((float(pair.sum()), _smallest_sums(xf1 - 0.5 * x2, n)
-                      + _smallest_sums(xl1 - 0.5 * x2, n), len(scales) + c, True,
+        parts.append((float(pair.sum()), _smallest_sums(xf1 + cf - c2, n)
+                      + _smallest_sums(xl1 + cl - c2, n), len(scales) + c, True,
                       _smallest_sums(xf1, n) + _smallest_sums(xl1, n)))
     # the sum over sorties of `far`, at least (every weight family sums to <= 1 a sortie)
     reach = max([reach_of(w, h0) for w in weights], default=float(h0.max()))
@@ -288,9 +372,51 @@ def sortie_bound(mission: Mission, k: int = 16) -> dict[str, float]:
             "makespan": makespan, "hold": float(hold.sum()), "ends": float(pure[s]),
             "between": between, "radial": rad, "swaps": float(swaps[s]), "scale": sc,
             "ends_scale": ends_scale, "kappa": float(kap[c]) if radial else 0.0,
-            "by_degrees": by_degrees}
+            "by_degrees": by_degrees, "least_work": float(work[ok].min())}
 
 
 def large_lower_bound(mission: Mission) -> float:
     """The sparse sorties bound on the makespan (uniform fleet)."""
     return sortie_bound(mission)["makespan"]
+
+
+@dataclass(frozen=True)
+class DegreeTerms:
+    """One motion class's by-degrees floors at each speed scale c (``SCALES``): a sortie
+    R of it works at least sum over R of ``share[c]`` + far(R) ``kappa[c]`` + ``ends[c]``
+    (``ends``: the least take-off and the least landing adjustment; see ``sortie_bound``)."""
+
+    share: np.ndarray  # (c, n): hold + the target's share of the legs between targets
+    ends: np.ndarray  # (c,)
+    kappa: np.ndarray  # (c,)
+    h0: np.ndarray  # (n,): horizontal distance from the base
+
+
+def degree_terms(mission: Mission, drone: int, k: int = 16) -> DegreeTerms:
+    """The by-degrees terms of ``sortie_bound`` for ``drone``'s motion class (its legs,
+    speeds and turns; no limit or tank)."""
+    n = mission.n
+    pts = np.asarray(mission.flight_points)
+    near, radius, fwd, back = neighbour_times(mission, drone, k)
+    v1, v2 = speeds(mission, drone)
+    rows = np.repeat(np.arange(1, n + 1), near.shape[1])
+    flat = np.hypot(*(pts[near.ravel() + 1, :2] - pts[rows, :2]).T).reshape(near.shape)
+    save, save_home = mission.turn_saving(drone)
+    turns = turn_table(mission, drone, near)
+    tgt = np.arange(1, n + 1)
+    zero = np.zeros(n, dtype=np.int64)
+    up = mission.leg_times(drone, zero, tgt)
+    home = mission.leg_times(drone, tgt, zero) - save_home
+    h0 = np.hypot(*(pts[1:, :2] - pts[0, :2]).T)
+    scales = np.asarray(SCALES)
+    _, far_x = far_floors(mission, drone, radius, v1 * scales, cells=min(3000, max(96, 4 * n)))
+    hold = np.asarray(mission.hold_time)
+    share, ends = [], []
+    for c, sc in enumerate(scales):
+        c2, cf, cl = _charges(np.maximum(np.minimum(fwd, back) - flat / (v1 * sc), 0.0),
+                              far_x[:, c], turns, save)
+        xf, xl = up - h0 / (v1 * sc), home - h0 / (v2 * sc)
+        share.append(hold + c2)
+        ends.append(float((xf + cf - c2).min()) + float((xl + cl - c2).min()))
+    return DegreeTerms(np.asarray(share), np.asarray(ends),
+                       1.0 / (v1 * scales) + 1.0 / (v2 * scales), h0)
