@@ -143,7 +143,7 @@ def test_turn_terms_tighten_the_bound_on_bent_rows():
         pair, base = orig(mission, drone, near)
         return np.where(np.isfinite(pair), -save, pair), np.full(base.shape, -save)
 
-    flat = mis.replace()  # a fresh cache
+    flat = dataclasses.replace(mis)  # a copy with an empty cache
     orig = bound_mod.turn_table
     try:
         bound_mod.turn_table = straight_ahead

@@ -3,6 +3,7 @@ times, holds, files, and paper-model plans left exactly as they were."""
 
 from __future__ import annotations
 
+import dataclasses
 import itertools
 import json
 from pathlib import Path
@@ -184,7 +185,7 @@ def test_a_broken_leg_time_is_caught_by_the_validator(monkeypatch):
             return 0.97 * real(self, drone, i, j)
 
         monkeypatch.setattr(Mission, "leg_time", short)
-        broken = Plan.from_sorties(m.replace(), [list(r.sorties) for r in plan.routes])
+        broken = Plan.from_sorties(dataclasses.replace(m), [list(r.sorties) for r in plan.routes])
         found = check(broken)
         assert any("recomputed" in v for v in found), found
         monkeypatch.setattr(Mission, "leg_time", real)
@@ -322,4 +323,4 @@ def test_validation_failure_names_the_leg_time(monkeypatch):
                             np.shape(i if i is not None else np.zeros((6, 6))),
                             np.shape(j if j is not None else np.zeros((6, 6))))))
     with pytest.raises(PlanValidationError, match="recomputed"):
-        validate(Plan.from_sorties(m.replace(), [list(r.sorties) for r in plan.routes]))
+        validate(Plan.from_sorties(dataclasses.replace(m), [list(r.sorties) for r in plan.routes]))
