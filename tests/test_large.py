@@ -21,7 +21,7 @@ from sprayplan.fleet import Drone
 from sprayplan.heights import HeightModel
 from sprayplan.large.bound import sortie_bound
 from sprayplan.large.costs import pair_costs, pair_lower_times, sparse_costs
-from sprayplan.large.solve import Sortied, _rebuild_all, linked, with_legs
+from sprayplan.large.solve import Sortied, _rebuild_all, linked, turn_model, with_legs
 from sprayplan.mission import Mission
 from sprayplan.sorties.schedule import assign, loads, lpt
 
@@ -109,7 +109,87 @@ def test_split_total_is_optimal_and_matches_its_twin(seed):
     assert value == pytest.approx(_all_cuts(tour, legs, base, dose, limit, tank, swap), rel=1e-12)
 
 
-def _solution(mis: Mission, k: int, seed: int) -> tuple[Sortied, tuple, list[list[int]]]:
+def _turned_split_case(seed: int, heights: bool):
+    """A vehicle-model field, a random tour over it, its leg costs and turn terms."""
+    from sprayplan._kernels.split_sparse import tour_turns
+
+    mis = field(8, 60 + seed, motion="vehicle", heights=heights,
+                endurance=200.0 if heights else 90.0, tank=2.0)
+    rng = np.random.default_rng(seed)
+    tour = rng.permutation(mis.n).astype(np.int64)
+    legs = pair_costs(mis, 0, tour[:-1] + 1, tour[1:] + 1)
+    base = np.asarray(pair_costs(mis, 0, np.zeros(mis.n, dtype=np.int64), np.arange(1, mis.n + 1)))
+    turns = turn_model(mis)
+    return mis, tour, legs, base, turns, tour_turns(tour, *turns)
+
+
+@pytest.mark.parametrize("seed", range(4))
+@pytest.mark.parametrize("heights", [False, True])
+def test_split_turned_is_optimal_by_the_flown_times(seed, heights):
+    """The split with turn terms against its twin and against every cut of the tour,
+    each sortie timed by the model itself (mean of its two flown directions)."""
+    from sprayplan._kernels.split_sparse import split_turned
+
+    mis, tour, legs, base, turns, tt = _turned_split_case(seed, heights)
+    d = mis.drones[0]
+    dose = np.asarray(mis.dose, dtype=np.float64)
+    limit, tank, swap = float(d.sortie_limit), float(d.tank), float(d.swap_time)
+    value, starts = split_turned(tour, legs, base, dose, *tt, limit, tank, swap, 1e-9)
+    tv, ts = ref.split_total(tour.tolist(), legs, base, dose, limit, tank, swap, 1e-9,
+                             turns=turns)
+    assert value == pytest.approx(tv, rel=1e-9)
+    assert starts.tolist() == ts
+    n = len(tour)
+    best = math.inf
+    for mask in range(1 << (n - 1)):
+        cuts = [0] + [q + 1 for q in range(n - 1) if mask >> q & 1] + [n]
+        total = 0.0
+        for a, b in zip(cuts[:-1], cuts[1:]):
+            s = tour[a:b].tolist()
+            w = flown_mean(mis, s)
+            if w > limit * (1 + 1e-9) + 1e-9 or dose[s].sum() > tank * (1 + 1e-9) + 1e-9:
+                total = math.inf
+                break
+            total += w + swap
+        best = min(best, total)
+    assert math.isfinite(best)
+    assert value == pytest.approx(best, rel=1e-9)
+
+
+def test_turn_terms_vanish_without_the_vehicle_model():
+    from sprayplan._kernels.split_sparse import split_total, split_turned, tour_turns
+    from sprayplan.large.solve import NO_TURNS
+
+    rng = np.random.default_rng(3)
+    tour = rng.permutation(9).astype(np.int64)
+    legs, base, dose = rng.uniform(1, 5, 8), rng.uniform(3, 9, 9), rng.uniform(0.1, 1.0, 9)
+    tt = tour_turns(tour, *NO_TURNS)
+    assert all(not np.any(a) for a in tt)
+    got = split_turned(tour, legs, base, dose, *tt, 25.0, 2.0, 3.0, 1e-9)
+    want = split_total(tour, legs, base, dose, 25.0, 2.0, 3.0, 1e-9)
+    assert got[0] == want[0] and got[1].tolist() == want[1].tolist()
+
+
+@pytest.mark.parametrize("seed", range(3))
+def test_resplit_never_worsens_and_keeps_every_target(seed):
+    from sprayplan.large.solve import fleet_limits, resplit
+
+    mis = field(60, 80 + seed, motion="vehicle", endurance=160.0)
+    sol, args, _ = _solution(mis, 6, seed)
+    local_search(np.arange(mis.n, dtype=np.int64), 10**6, mis.n, *sol.arrays(), *args)
+    before = sol.objective(args.swap)
+    rank = np.asarray(mis.flight_points[1:, 0], dtype=np.float64)
+    cut = resplit(sol, sparse_costs(mis, 0, k=6), fleet_limits(mis), args.turns, args.near,
+                  args.ncost, rank)
+    sol2 = linked(mis.n, sol.sorties() if cut is None else cut, 4)
+    _rebuild_all(sol2, args.dose, args.near, args.ncost, args.base, args.turns)
+    assert sol2.objective(args.swap) <= before * (1 + 1e-12)
+    _check(mis, sol2, args)
+    if cut is not None:
+        assert sol2.objective(args.swap) < before
+
+
+def _solution(mis: Mission, k: int, seed: int) -> tuple[Sortied, Args, list[list[int]]]:
     rng = np.random.default_rng(seed)
     sc = sparse_costs(mis, 0, k=k)
     order = rng.permutation(mis.n)
@@ -117,26 +197,49 @@ def _solution(mis: Mission, k: int, seed: int) -> tuple[Sortied, tuple, list[lis
     pairs = np.asarray([(a, b) for s in sorties for a, b in zip(s[:-1], s[1:])]).reshape(-1, 2)
     near, ncost = with_legs(sc, pairs)
     dose = np.asarray(mis.dose, dtype=np.float64)
+    turns = turn_model(mis)
     sol = linked(mis.n, sorties, 4)
-    _rebuild_all(sol, dose, near, ncost, np.asarray(sc.base))
+    _rebuild_all(sol, dose, near, ncost, np.asarray(sc.base), turns)
     d = mis.drones[0]
-    args = (dose, near, ncost, np.asarray(sc.base), float(d.sortie_limit), float(d.tank),
-            float(d.swap_time), 1e-9)
+    args = Args(dose, near, ncost, np.asarray(sc.base), *turns, float(d.sortie_limit),
+                float(d.tank), float(d.swap_time), 1e-9)
     return sol, args, sorties
 
 
-def _check(mis: Mission, sol: Sortied, args: tuple) -> None:
-    dose, _near, _ncost, _base, limit, tank, _swap, _ = args
+class Args(tuple):
+    """The kernels' problem arguments, splatted after the solution's arrays."""
+
+    def __new__(cls, *a):  # type: ignore[no-untyped-def]
+        return super().__new__(cls, a)
+
+    dose = property(lambda s: s[0])
+    near = property(lambda s: s[1])
+    ncost = property(lambda s: s[2])
+    base = property(lambda s: s[3])
+    turns = property(lambda s: (s[4], s[5], s[6]))
+    limit = property(lambda s: s[7])
+    tank = property(lambda s: s[8])
+    swap = property(lambda s: s[9])
+    rtol = property(lambda s: s[10])
+
+
+def flown_mean(mis: Mission, s: list[int]) -> float:
+    """Mean over the two directions of a sortie's flown working time (real turns)."""
+    nodes = np.asarray([0, *(t + 1 for t in s), 0])
+    hold = float(mis.hold_time[np.asarray(s)].sum())
+    return hold + 0.5 * float(mis.route_leg_times(0, nodes).sum()
+                              + mis.route_leg_times(0, nodes[::-1]).sum())
+
+
+def _check(mis: Mission, sol: Sortied, args: Args) -> None:
     got = sol.sorties()
     assert sorted(t for s in got for t in s) == list(range(mis.n))
-    dense = mis.cost_matrix(0)
     for s in got:
-        nodes = [0, *(t + 1 for t in s), 0]
-        w = float(sum(dense[a, b] for a, b in zip(nodes[:-1], nodes[1:])))
+        w = flown_mean(mis, s)  # the kernels' work is the model's, turns and all
         r = int(sol.route[s[0]])
         assert sol.rwork[r] == pytest.approx(w, rel=1e-9)
-        assert w <= limit * (1 + 1e-9) + 1e-9
-        assert float(dose[s].sum()) <= tank * (1 + 1e-9) + 1e-9
+        assert w <= args.limit * (1 + 1e-9) + 1e-9
+        assert float(args.dose[s].sum()) <= args.tank * (1 + 1e-9) + 1e-9
 
 
 @pytest.mark.parametrize("motion,extra", MODELS)
@@ -144,15 +247,15 @@ def _check(mis: Mission, sol: Sortied, args: tuple) -> None:
 def test_local_search_reaches_a_local_optimum_of_the_twin(motion, extra, heights):
     mis = field(40, 3, motion=motion, heights=heights, endurance=160.0, **extra)
     sol, args, _start = _solution(mis, 6, 0)
-    before = sol.objective(args[6])
+    before = sol.objective(args.swap)
     moves, converged = local_search(np.arange(mis.n, dtype=np.int64), 10**6, mis.n,
                                     *sol.arrays(), *args)
     assert converged and moves > 0
-    assert sol.objective(args[6]) < before
+    assert sol.objective(args.swap) < before
     _check(mis, sol, args)
-    dose, near, ncost, base, limit, tank, swap, _rtol = args
-    assert ref.improving_move(sol.sorties(), near.tolist(), ncost.tolist(), base, dose, limit,
-                              tank, swap) is None
+    assert ref.improving_move(sol.sorties(), args.near.tolist(), args.ncost.tolist(),
+                              args.base, args.dose, args.limit, args.tank, args.swap,
+                              turns=args.turns) is None
 
 
 @pytest.mark.parametrize("seed", range(3))
@@ -408,7 +511,8 @@ def test_best_relocation_matches_its_twin(seed, motion):
 
     mis = field(30, 40 + seed, motion=motion, endurance=260.0, tank=4.0)
     sol, args, _ = _solution(mis, 6, seed)
-    dose, near, ncost, base, limit, tank, swap, rtol = args
+    dose, near, ncost, base, limit, tank, swap = (args.dose, args.near, args.ncost, args.base,
+                                                  args.limit, args.tank, args.swap)
     sorties = [s for s in sol.sorties()]
     routes = [int(sol.route[s[0]]) for s in sorties]
     m = 3
@@ -422,10 +526,12 @@ def test_best_relocation_matches_its_twin(seed, motion):
     cands = np.asarray([t for s, r in zip(sorties, routes) if drone_of[r] == top for t in s],
                        dtype=np.int64)
     span, u, a, _b = best_relocation(cands, top, drone_of, load, mis.n, sol.succ, sol.pred,
-                                    sol.route, sol.legc, sol.rwork, sol.rload, sol.rsize,
-                                    dose, near, ncost, base, limit, tank, rtol)
+                                    sol.route, sol.legc, sol.turnc, sol.rwork, sol.rload,
+                                    sol.rsize, dose, near, ncost, base, *args.turns, limit,
+                                    tank, args.rtol)
     twin = ref.best_relocation(sorties, [int(drone_of[r]) for r in routes], near.tolist(),
-                               ncost.tolist(), base, dose, limit, tank, swap, top)
+                               ncost.tolist(), base, dose, limit, tank, swap, top,
+                               turns=args.turns)
     if twin[1] is None:
         assert u == -1 and span == math.inf
     else:
@@ -440,17 +546,16 @@ def test_balanced_lowers_the_schedule_and_keeps_every_target(seed):
 
     mis = field(60, 70 + seed, motion="vehicle", m=3, endurance=200.0, tank=4.0)
     sol, args, _ = _solution(mis, 6, seed)
-    dose, near, ncost, base, limit, tank, swap, rtol = args
+    swap = args.swap
     lim = fleet_limits(mis)
     before = schedule(sol, 3, lim)[0]
-    span, per_drone = balanced(sol, 3, swap, limit, tank, dose, near, ncost, base, rtol)
+    span, per_drone = balanced(sol, 3, swap, args.limit, args.tank, args.dose, args.near,
+                               args.ncost, args.base, args.rtol, turns=args.turns)
     assert span < before - 1.0  # these fields leave a drone idle after the schedule
     assert sorted(t for d in per_drone for s in d for t in s) == list(range(mis.n))
     _check(mis, sol, args)
-    dense = mis.cost_matrix(0)
     works = []
     for d in per_drone:
-        w = sum(float(sum(dense[a, b] for a, b in zip([0, *(t + 1 for t in s)],
-                                                       [*(t + 1 for t in s), 0]))) for s in d)
+        w = sum(flown_mean(mis, s) for s in d)
         works.append(w + swap * max(0, len(d) - 1))
     assert max(works) == pytest.approx(span, rel=1e-9)

@@ -10,20 +10,22 @@ from __future__ import annotations
 import numpy as np
 from numba import njit
 
-from .cvrp import leg
+from .cvrp import insertion_turns, leg, removal_turns
 
 
 @njit(cache=True)
 def best_relocation(cands: np.ndarray, top: int, drone_of: np.ndarray, load: np.ndarray,
                     n: int, succ: np.ndarray, pred: np.ndarray, route: np.ndarray,
-                    legc: np.ndarray, rwork: np.ndarray, rload: np.ndarray,
-                    rsize: np.ndarray, dose: np.ndarray, near: np.ndarray,
-                    ncost: np.ndarray, base: np.ndarray, limit: float, tank: float,
+                    legc: np.ndarray, turnc: np.ndarray, rwork: np.ndarray,
+                    rload: np.ndarray, rsize: np.ndarray, dose: np.ndarray,
+                    near: np.ndarray, ncost: np.ndarray, base: np.ndarray, xy: np.ndarray,
+                    delay: float, home: float, limit: float, tank: float,
                     rtol: float) -> tuple[float, int, int, int]:
     """(span, u, a, b): moving target u (one of ``cands``, all in drone ``top``'s
     sorties, none alone in its sortie) between a and b (b = succ[a]) in a sortie of
     another drone gives those two drones the larger load ``span``, the least over every
-    such move whose legs are known and that keeps the sortie within limit and tank;
+    such move whose legs are known and that keeps both sorties within limit and tank
+    (turn terms as ``cvrp.turn_at``'s);
     (inf, -1, -1, -1) when there is none. Ties: the first in ``cands`` order, then
     neighbour order, then after v before before v."""
     k = near.shape[1]
@@ -43,7 +45,10 @@ def best_relocation(cands: np.ndarray, top: int, drone_of: np.ndarray, load: np.
         c = leg(pu, su, n, near, ncost, base)
         if c < 0.0:
             continue
-        left = load[top] - (legc[pu] + legc[u] - c)
+        shed = c - legc[pu] - legc[u] + removal_turns(u, n, succ, pred, turnc, xy, delay, home)
+        if rwork[r] + shed > lim:
+            continue
+        left = load[top] + shed
         for q in range(k):
             v = near[u, q]
             if v < 0:
@@ -61,7 +66,8 @@ def best_relocation(cands: np.ndarray, top: int, drone_of: np.ndarray, load: np.
                 c_ub = leg(u, b, n, near, ncost, base) if side == 0 else ncost[u, q]
                 if c_au < 0.0 or c_ub < 0.0:
                     continue
-                d = c_au + c_ub - legc[a]
+                d = c_au + c_ub - legc[a] + insertion_turns(u, a, b, n, succ, pred, turnc,
+                                                            xy, delay, home)
                 if rwork[rv] + d > lim:
                     continue
                 span = max(left, load[dv] + d)

@@ -5,8 +5,16 @@ node n + r; ``succ``/``pred`` link every route into a cycle through its depot. A
 cost is known when it touches a depot (``base``), or when one end is in the other's
 neighbour list (``near``/``ncost``); a move that needs an unknown leg is not tried. The
 legs of the current solution are kept in ``legc`` (node -> its successor), so every
-evaluation is exact. Objective: total work of the sorties + ``swap`` per non-empty sortie,
-each within ``limit`` (work) and ``tank`` (litres).
+evaluation is exact.
+
+Turns: the leg costs charge every stop the matrices' mean turn (90 degrees); a stop whose
+neighbours are known charges ``delay`` x (turn - 90) / 180 more (``turn_at``, kept per
+target in ``turnc``; ``delay`` 0: no turn term). A sortie's work is then the mean of the
+times of its two directions as the vehicle flies them (the first stop turns from the
+take-off heading; the return turns only when ``home`` is 1, under a height model), so
+it holds in whichever direction the sortie is flown. ``xy`` holds the targets' flight
+points (x, y) and the base's in row n. Objective: total work of the sorties + ``swap``
+per non-empty sortie, each within ``limit`` (work) and ``tank`` (litres).
 
 Moves for a target u and each neighbour v: relocate u after or before v; swap u and v
 (different sorties); 2-opt* (u's head + v's tail, v's head + u's tail); 2-opt within a
@@ -15,10 +23,13 @@ sortie. ``route_*`` arrays are rebuilt for a sortie after every move that touche
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 from numba import njit
 
 UNKNOWN = -1.0
+FLAT = 1e-6  # m: a shorter horizontal move is vertical (no turn), as motion/turns.py reads it
 
 
 @njit(cache=True)
@@ -43,11 +54,46 @@ def leg(a: int, b: int, n: int, near: np.ndarray, ncost: np.ndarray, base: np.nd
 
 
 @njit(cache=True)
+def bend(a: int, x: int, b: int, xy: np.ndarray, delay: float) -> float:
+    """Seconds beyond the mean turn that a stop at point x takes between the moves a -> x
+    and x -> b (rows of ``xy``); 0 when either move is vertical."""
+    dx1 = xy[x, 0] - xy[a, 0]
+    dy1 = xy[x, 1] - xy[a, 1]
+    dx2 = xy[b, 0] - xy[x, 0]
+    dy2 = xy[b, 1] - xy[x, 1]
+    if math.hypot(dx1, dy1) <= FLAT or math.hypot(dx2, dy2) <= FLAT:
+        return 0.0
+    turn = math.degrees(math.atan2(abs(dx1 * dy2 - dy1 * dx2), dx1 * dx2 + dy1 * dy2))
+    return delay * (turn - 90.0) / 180.0
+
+
+@njit(cache=True)
+def turn_at(a: int, x: int, b: int, n: int, xy: np.ndarray, delay: float, home: float) -> float:
+    """The turn term of target x's stop between nodes a and b (ids >= n: the base), as a
+    sortie's mean over its two directions: an inner stop its turn, an end stop half its
+    turn from or to the base (all of it when the return turns too), a lone target only the
+    return's turn; 0 for a depot."""
+    if x >= n or delay == 0.0:
+        return 0.0
+    a_end = a >= n
+    b_end = b >= n
+    if a_end and b_end:
+        return home * bend(n, x, n, xy, delay) if home != 0.0 else 0.0
+    w = bend(n if a_end else a, x, n if b_end else b, xy, delay)
+    if a_end or b_end:
+        return 0.5 * (1.0 + home) * w
+    return w
+
+
+@njit(cache=True)
 def rebuild(r: int, n: int, succ: np.ndarray, pred: np.ndarray, route: np.ndarray,
-            pos: np.ndarray, legc: np.ndarray, cumw: np.ndarray, cuml: np.ndarray,
-            rwork: np.ndarray, rload: np.ndarray, rsize: np.ndarray, dose: np.ndarray,
-            near: np.ndarray, ncost: np.ndarray, base: np.ndarray) -> None:
-    """Recompute route r's bookkeeping by walking it from its depot (legs must be known)."""
+            pos: np.ndarray, legc: np.ndarray, turnc: np.ndarray, cumw: np.ndarray,
+            cuml: np.ndarray, rwork: np.ndarray, rload: np.ndarray, rsize: np.ndarray,
+            dose: np.ndarray, near: np.ndarray, ncost: np.ndarray, base: np.ndarray,
+            xy: np.ndarray, delay: float, home: float) -> None:
+    """Recompute route r's bookkeeping by walking it from its depot (legs must be known):
+    ``cumw[x]`` is the work up to x (its legs, and the turns before x), ``cuml[x]`` the
+    litres up to and with x."""
     d = n + r
     x = d
     w = 0.0
@@ -57,6 +103,7 @@ def rebuild(r: int, n: int, succ: np.ndarray, pred: np.ndarray, route: np.ndarra
     pos[d] = 0
     cumw[d] = 0.0
     cuml[d] = 0.0
+    turnc[d] = 0.0
     while True:
         y = succ[x]
         pred[y] = x
@@ -70,6 +117,8 @@ def rebuild(r: int, n: int, succ: np.ndarray, pred: np.ndarray, route: np.ndarra
         pos[y] = p
         cumw[y] = w
         cuml[y] = load
+        turnc[y] = turn_at(x, y, succ[y], n, xy, delay, home)
+        w += turnc[y]
         x = y
     rwork[r] = w
     rload[r] = load
@@ -102,11 +151,73 @@ def _reverse(a: int, b: int, succ: np.ndarray, pred: np.ndarray) -> None:
 
 
 @njit(cache=True)
+def removal_turns(u: int, n: int, succ: np.ndarray, pred: np.ndarray, turnc: np.ndarray,
+                  xy: np.ndarray, delay: float, home: float) -> float:
+    """Change of the turn terms of u's sortie when u leaves it."""
+    if delay == 0.0:
+        return 0.0
+    pu = pred[u]
+    su = succ[u]
+    return (turn_at(pred[pu], pu, su, n, xy, delay, home) - turnc[pu]
+            + turn_at(pu, su, succ[su], n, xy, delay, home) - turnc[su] - turnc[u])
+
+
+@njit(cache=True)
+def insertion_turns(u: int, a: int, b: int, n: int, succ: np.ndarray, pred: np.ndarray,
+                    turnc: np.ndarray, xy: np.ndarray, delay: float, home: float) -> float:
+    """Change of the turn terms of a sortie when u (from elsewhere) goes between a and
+    b = succ[a]."""
+    if delay == 0.0:
+        return 0.0
+    return (turn_at(pred[a], a, u, n, xy, delay, home) - turnc[a]
+            + turn_at(a, u, b, n, xy, delay, home)
+            + turn_at(u, b, succ[b], n, xy, delay, home) - turnc[b])
+
+
+@njit(cache=True)
+def _moved(x: int, u: int, pu: int, su: int, a: int, b: int, n: int, succ: np.ndarray,
+           pred: np.ndarray, xy: np.ndarray, delay: float, home: float) -> float:
+    """The turn term at x once u moves from between pu and su to between a and b."""
+    if x >= n:
+        return 0.0
+    if x == u:
+        return turn_at(a, u, b, n, xy, delay, home)
+    p = u if x == b else (pu if x == su else pred[x])
+    s = u if x == a else (su if x == pu else succ[x])
+    return turn_at(p, x, s, n, xy, delay, home)
+
+
+@njit(cache=True)
+def _relocation_turns(u: int, a: int, b: int, n: int, succ: np.ndarray, pred: np.ndarray,
+                      turnc: np.ndarray, xy: np.ndarray, delay: float, home: float) -> float:
+    """Change of the turn terms when u moves between a and b = succ[a] in its own sortie."""
+    if delay == 0.0:
+        return 0.0
+    pu = pred[u]
+    su = succ[u]
+    t = 0.0
+    for x in (pu, su, u):
+        t += _moved(x, u, pu, su, a, b, n, succ, pred, xy, delay, home) - turnc[x]
+    if a != su:
+        t += _moved(a, u, pu, su, a, b, n, succ, pred, xy, delay, home) - turnc[a]
+    if b != pu:
+        t += _moved(b, u, pu, su, a, b, n, succ, pred, xy, delay, home) - turnc[b]
+    return t
+
+
+@njit(cache=True)
+def _turn_change(x: int, p: int, s: int, n: int, turnc: np.ndarray, xy: np.ndarray,
+                 delay: float, home: float) -> float:
+    return turn_at(p, x, s, n, xy, delay, home) - turnc[x]
+
+
+@njit(cache=True)
 def try_node(u: int, n: int, succ: np.ndarray, pred: np.ndarray, route: np.ndarray,
-             pos: np.ndarray, legc: np.ndarray, cumw: np.ndarray, cuml: np.ndarray,
-             rwork: np.ndarray, rload: np.ndarray, rsize: np.ndarray, dose: np.ndarray,
-             near: np.ndarray, ncost: np.ndarray, base: np.ndarray, limit: float,
-             tank: float, swap: float, rtol: float) -> bool:
+             pos: np.ndarray, legc: np.ndarray, turnc: np.ndarray, cumw: np.ndarray,
+             cuml: np.ndarray, rwork: np.ndarray, rload: np.ndarray, rsize: np.ndarray,
+             dose: np.ndarray, near: np.ndarray, ncost: np.ndarray, base: np.ndarray,
+             xy: np.ndarray, delay: float, home: float, limit: float, tank: float,
+             swap: float, rtol: float) -> bool:
     """Apply the first improving move of target u (True) or do nothing (False)."""
     eps = 1e-9
     k = near.shape[1]
@@ -114,6 +225,7 @@ def try_node(u: int, n: int, succ: np.ndarray, pred: np.ndarray, route: np.ndarr
     pu = pred[u]
     su = succ[u]
     c_pu_su = leg(pu, su, n, near, ncost, base)
+    t_rm = removal_turns(u, n, succ, pred, turnc, xy, delay, home)
     for q in range(k):
         v = near[u, q]
         if v < 0:
@@ -136,18 +248,21 @@ def try_node(u: int, n: int, succ: np.ndarray, pred: np.ndarray, route: np.ndarr
             d_rm = c_pu_su - legc[pu] - legc[u]
             d_in = c_au + c_ub - legc[a]
             if same:
-                gain = -(d_rm + d_in)
-                if gain > eps and _fits(rwork[ru] + d_rm + d_in, rload[ru], limit, tank, rtol):
+                delta = d_rm + d_in + _relocation_turns(u, a, b, n, succ, pred, turnc, xy,
+                                                         delay, home)
+                if -delta > eps and _fits(rwork[ru] + delta, rload[ru], limit, tank, rtol):
                     succ[pu] = su
                     pred[su] = pu
                     succ[a] = u
                     pred[u] = a
                     succ[u] = b
                     pred[b] = u
-                    rebuild(ru, n, succ, pred, route, pos, legc, cumw, cuml, rwork, rload,
-                            rsize, dose, near, ncost, base)
+                    rebuild(ru, n, succ, pred, route, pos, legc, turnc, cumw, cuml, rwork,
+                            rload, rsize, dose, near, ncost, base, xy, delay, home)
                     return True
             else:
+                d_rm += t_rm
+                d_in += insertion_turns(u, a, b, n, succ, pred, turnc, xy, delay, home)
                 gain = -(d_rm + d_in) + (swap if rsize[ru] == 1 else 0.0)
                 # (without the triangle inequality a removal can lengthen u's sortie)
                 if gain > eps and _fits(rwork[rv] + d_in, rload[rv] + dose[u], limit, tank,
@@ -159,10 +274,10 @@ def try_node(u: int, n: int, succ: np.ndarray, pred: np.ndarray, route: np.ndarr
                     pred[u] = a
                     succ[u] = b
                     pred[b] = u
-                    rebuild(ru, n, succ, pred, route, pos, legc, cumw, cuml, rwork, rload,
-                            rsize, dose, near, ncost, base)
-                    rebuild(rv, n, succ, pred, route, pos, legc, cumw, cuml, rwork, rload,
-                            rsize, dose, near, ncost, base)
+                    rebuild(ru, n, succ, pred, route, pos, legc, turnc, cumw, cuml, rwork,
+                            rload, rsize, dose, near, ncost, base, xy, delay, home)
+                    rebuild(rv, n, succ, pred, route, pos, legc, turnc, cumw, cuml, rwork,
+                            rload, rsize, dose, near, ncost, base, xy, delay, home)
                     return True
         if not same:
             # swap u and v
@@ -174,6 +289,13 @@ def try_node(u: int, n: int, succ: np.ndarray, pred: np.ndarray, route: np.ndarr
                 if c1 >= 0.0 and c2 >= 0.0 and c3 >= 0.0 and c4 >= 0.0:
                     du = c1 + c2 - legc[pu] - legc[u]
                     dv = c3 + c4 - legc[pv] - legc[v]
+                    if delay != 0.0:
+                        du += (_turn_change(pu, pred[pu], v, n, turnc, xy, delay, home)
+                               + turn_at(pu, v, su, n, xy, delay, home) - turnc[u]
+                               + _turn_change(su, v, succ[su], n, turnc, xy, delay, home))
+                        dv += (_turn_change(pv, pred[pv], u, n, turnc, xy, delay, home)
+                               + turn_at(pv, u, sv, n, xy, delay, home) - turnc[v]
+                               + _turn_change(sv, u, succ[sv], n, turnc, xy, delay, home))
                     if -(du + dv) > eps and \
                             _fits(rwork[ru] + du, rload[ru] - dose[u] + dose[v], limit, tank,
                                   rtol) and \
@@ -187,24 +309,29 @@ def try_node(u: int, n: int, succ: np.ndarray, pred: np.ndarray, route: np.ndarr
                         pred[u] = pv
                         succ[u] = sv
                         pred[sv] = u
-                        rebuild(ru, n, succ, pred, route, pos, legc, cumw, cuml, rwork, rload,
-                                rsize, dose, near, ncost, base)
-                        rebuild(rv, n, succ, pred, route, pos, legc, cumw, cuml, rwork,
-                                rload, rsize, dose, near, ncost, base)
+                        rebuild(ru, n, succ, pred, route, pos, legc, turnc, cumw, cuml, rwork,
+                                rload, rsize, dose, near, ncost, base, xy, delay, home)
+                        rebuild(rv, n, succ, pred, route, pos, legc, turnc, cumw, cuml, rwork,
+                                rload, rsize, dose, near, ncost, base, xy, delay, home)
                         return True
             # 2-opt*: u's head + v's tail (from v), v's head (to pv) + u's tail (from su)
             c_pv_su = leg(pv, su, n, near, ncost, base)
             if c_pv_su >= 0.0:
                 du_ = n + ru
                 dv_ = n + rv
-                tail_u_w = 0.0 if su == du_ else rwork[ru] - cumw[su]
+                tail_u_w = 0.0 if su == du_ else rwork[ru] - cumw[su] - turnc[su]
                 tail_u_l = rload[ru] - cuml[u]
-                tail_v_w = rwork[rv] - cumw[v]
+                tail_v_w = rwork[rv] - cumw[v] - turnc[v]
                 tail_v_l = rload[rv] - cuml[pv]
                 wa = cumw[u] + c_uv + tail_v_w
                 la = cuml[u] + tail_v_l
                 wb = cumw[pv] + c_pv_su + tail_u_w
                 lb = cuml[pv] + tail_u_l
+                if delay != 0.0:
+                    wa += (turn_at(pu, u, v, n, xy, delay, home)
+                           + turn_at(u, v, sv, n, xy, delay, home))
+                    wb += (turn_at(pred[pv], pv, su, n, xy, delay, home)
+                           + turn_at(pv, su, succ[su], n, xy, delay, home))
                 gain = rwork[ru] + rwork[rv] - wa - wb
                 if pv == dv_ and su == du_:  # v's sortie ends up empty: one swap fewer
                     gain += swap
@@ -225,10 +352,10 @@ def try_node(u: int, n: int, succ: np.ndarray, pred: np.ndarray, route: np.ndarr
                         pred[su] = pv
                         succ[last_u] = dv_
                         pred[dv_] = last_u
-                    rebuild(ru, n, succ, pred, route, pos, legc, cumw, cuml, rwork, rload,
-                            rsize, dose, near, ncost, base)
-                    rebuild(rv, n, succ, pred, route, pos, legc, cumw, cuml, rwork, rload,
-                            rsize, dose, near, ncost, base)
+                    rebuild(ru, n, succ, pred, route, pos, legc, turnc, cumw, cuml, rwork,
+                            rload, rsize, dose, near, ncost, base, xy, delay, home)
+                    rebuild(rv, n, succ, pred, route, pos, legc, turnc, cumw, cuml, rwork,
+                            rload, rsize, dose, near, ncost, base, xy, delay, home)
                     return True
         else:
             # 2-opt within the sortie, making the leg u - v
@@ -237,22 +364,37 @@ def try_node(u: int, n: int, succ: np.ndarray, pred: np.ndarray, route: np.ndarr
                     c2 = leg(su, sv, n, near, ncost, base)
                     if c2 >= 0.0:
                         delta = c_uv + c2 - legc[u] - legc[v]
+                        if delay != 0.0:  # su .. v reversed: u -> v .. su -> sv
+                            delta += (_turn_change(u, pu, v, n, turnc, xy, delay, home)
+                                      + _turn_change(v, u, pv, n, turnc, xy, delay, home)
+                                      + _turn_change(su, succ[su], sv, n, turnc, xy, delay,
+                                                     home)
+                                      + _turn_change(sv, su, succ[sv], n, turnc, xy, delay,
+                                                     home))
                         if -delta > eps and _fits(rwork[ru] + delta, rload[ru], limit, tank,
                                                   rtol):
                             _reverse(su, v, succ, pred)
-                            rebuild(ru, n, succ, pred, route, pos, legc, cumw, cuml, rwork,
-                                    rload, rsize, dose, near, ncost, base)
+                            rebuild(ru, n, succ, pred, route, pos, legc, turnc, cumw, cuml,
+                                    rwork, rload, rsize, dose, near, ncost, base, xy, delay,
+                                    home)
                             return True
             else:
                 if sv != u:
                     c2 = leg(pv, pu, n, near, ncost, base)
                     if c2 >= 0.0:
                         delta = c_uv + c2 - legc[pv] - legc[pu]
+                        if delay != 0.0:  # v .. pu reversed: pv -> pu .. v -> u
+                            delta += (_turn_change(pv, pred[pv], pu, n, turnc, xy, delay, home)
+                                      + _turn_change(pu, pv, pred[pu], n, turnc, xy, delay,
+                                                     home)
+                                      + _turn_change(v, succ[v], u, n, turnc, xy, delay, home)
+                                      + _turn_change(u, v, su, n, turnc, xy, delay, home))
                         if -delta > eps and _fits(rwork[ru] + delta, rload[ru], limit, tank,
                                                   rtol):
                             _reverse(v, pu, succ, pred)
-                            rebuild(ru, n, succ, pred, route, pos, legc, cumw, cuml, rwork,
-                                    rload, rsize, dose, near, ncost, base)
+                            rebuild(ru, n, succ, pred, route, pos, legc, turnc, cumw, cuml,
+                                    rwork, rload, rsize, dose, near, ncost, base, xy, delay,
+                                    home)
                             return True
     return False
 
@@ -260,9 +402,10 @@ def try_node(u: int, n: int, succ: np.ndarray, pred: np.ndarray, route: np.ndarr
 @njit(cache=True)
 def local_search(order: np.ndarray, max_moves: int, n: int, succ: np.ndarray,
                  pred: np.ndarray, route: np.ndarray, pos: np.ndarray, legc: np.ndarray,
-                 cumw: np.ndarray, cuml: np.ndarray, rwork: np.ndarray, rload: np.ndarray,
-                 rsize: np.ndarray, dose: np.ndarray, near: np.ndarray, ncost: np.ndarray,
-                 base: np.ndarray, limit: float, tank: float, swap: float,
+                 turnc: np.ndarray, cumw: np.ndarray, cuml: np.ndarray, rwork: np.ndarray,
+                 rload: np.ndarray, rsize: np.ndarray, dose: np.ndarray, near: np.ndarray,
+                 ncost: np.ndarray, base: np.ndarray, xy: np.ndarray, delay: float,
+                 home: float, limit: float, tank: float, swap: float,
                  rtol: float) -> tuple[int, bool]:
     """Sweep the targets of ``order`` until a whole sweep improves nothing (converged) or
     ``max_moves`` moves were made. Returns (moves made, converged)."""
@@ -271,8 +414,9 @@ def local_search(order: np.ndarray, max_moves: int, n: int, succ: np.ndarray,
         improved = False
         for t in range(order.shape[0]):
             u = order[t]
-            while try_node(u, n, succ, pred, route, pos, legc, cumw, cuml, rwork, rload, rsize,
-                           dose, near, ncost, base, limit, tank, swap, rtol):
+            while try_node(u, n, succ, pred, route, pos, legc, turnc, cumw, cuml, rwork, rload,
+                           rsize, dose, near, ncost, base, xy, delay, home, limit, tank, swap,
+                           rtol):
                 improved = True
                 moves += 1
                 if moves >= max_moves:
@@ -283,11 +427,12 @@ def local_search(order: np.ndarray, max_moves: int, n: int, succ: np.ndarray,
 
 @njit(cache=True)
 def ruin_recreate(seed: int, size: int, n: int, succ: np.ndarray, pred: np.ndarray,
-                  route: np.ndarray, pos: np.ndarray, legc: np.ndarray, cumw: np.ndarray,
-                  cuml: np.ndarray, rwork: np.ndarray, rload: np.ndarray, rsize: np.ndarray,
-                  dose: np.ndarray, near: np.ndarray, ncost: np.ndarray, base: np.ndarray,
-                  limit: float, tank: float, swap: float, rtol: float,
-                  out: np.ndarray, key: np.ndarray, sign: float) -> tuple[int, int]:
+                  route: np.ndarray, pos: np.ndarray, legc: np.ndarray, turnc: np.ndarray,
+                  cumw: np.ndarray, cuml: np.ndarray, rwork: np.ndarray, rload: np.ndarray,
+                  rsize: np.ndarray, dose: np.ndarray, near: np.ndarray, ncost: np.ndarray,
+                  base: np.ndarray, xy: np.ndarray, delay: float, home: float, limit: float,
+                  tank: float, swap: float, rtol: float, out: np.ndarray, key: np.ndarray,
+                  sign: float) -> tuple[int, int]:
     """Remove up to ``size`` targets around a random one (breadth-first over the neighbour
     lists; a target is removed only when its two neighbours' leg is known and its sortie
     stays within the limit), then insert
@@ -316,16 +461,17 @@ def ruin_recreate(seed: int, size: int, n: int, succ: np.ndarray, pred: np.ndarr
         pu = pred[u]
         su = succ[u]
         c = leg(pu, su, n, near, ncost, base)
-        if c >= 0.0 and _fits(rwork[route[u]] + c - legc[pu] - legc[u], 0.0, limit, tank,
-                              rtol):
+        if c >= 0.0 and _fits(rwork[route[u]] + c - legc[pu] - legc[u]
+                              + removal_turns(u, n, succ, pred, turnc, xy, delay, home), 0.0,
+                              limit, tank, rtol):
             succ[pu] = su
             pred[su] = pu
             r = route[u]
             removed[u] = True
             lst[m] = u
             m += 1
-            rebuild(r, n, succ, pred, route, pos, legc, cumw, cuml, rwork, rload, rsize, dose,
-                    near, ncost, base)
+            rebuild(r, n, succ, pred, route, pos, legc, turnc, cumw, cuml, rwork, rload, rsize,
+                    dose, near, ncost, base, xy, delay, home)
         for q in range(k):
             v = near[u, q]
             if v >= 0 and not seen[v] and qt < queue.shape[0]:
@@ -361,12 +507,13 @@ def ruin_recreate(seed: int, size: int, n: int, succ: np.ndarray, pred: np.ndarr
                 c_ub = leg(u, b, n, near, ncost, base) if side == 0 else ncost[u, q]
                 if c_au < 0.0 or c_ub < 0.0:
                     continue
-                d = c_au + c_ub - legc[a]
+                d = c_au + c_ub - legc[a] + insertion_turns(u, a, b, n, succ, pred, turnc, xy,
+                                                            delay, home)
                 if d < best and rwork[rv] + d <= limit * (1.0 + rtol) + rtol:
                     best = d
                     ba = a
                     bb = b
-        if ba < 0 or best > 2.0 * base[u] + swap:
+        if ba < 0 or best > 2.0 * base[u] + turn_at(n, u, n, n, xy, delay, home) + swap:
             for r in range(r_count):  # a sortie of its own, in the first empty slot
                 if rsize[r] == 0:
                     ba = n + r
@@ -379,9 +526,10 @@ def ruin_recreate(seed: int, size: int, n: int, succ: np.ndarray, pred: np.ndarr
         succ[u] = bb
         pred[bb] = u
         rv = route[ba]
-        rebuild(rv, n, succ, pred, route, pos, legc, cumw, cuml, rwork, rload, rsize, dose,
-                near, ncost, base)
+        rebuild(rv, n, succ, pred, route, pos, legc, turnc, cumw, cuml, rwork, rload, rsize,
+                dose, near, ncost, base, xy, delay, home)
         removed[u] = False
         out[cnt] = u
         cnt += 1
     return m, cnt
+

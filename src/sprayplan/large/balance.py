@@ -21,10 +21,13 @@ rebuild: Any = cvrp.rebuild
 
 def balanced(sol: Any, m: int, swap: float, limit: float, tank: float, dose: np.ndarray,
              near: np.ndarray, ncost: np.ndarray, base: np.ndarray, rtol: float,
-             max_moves: int = 2000) -> tuple[float, list[list[list[int]]]]:
+             max_moves: int = 2000, turns: tuple[np.ndarray, float, float] | None = None
+             ) -> tuple[float, list[list[list[int]]]]:
     """(makespan, sorties per drone) of ``sol`` (a ``solve.Sortied``, changed in place):
-    scheduled, then balanced by target moves (at most ``max_moves``)."""
+    scheduled, then balanced by target moves (at most ``max_moves``); ``turns``: the
+    kernels' turn arguments (``solve.turn_model``), None for none."""
     n = sol.n
+    xy, delay, home = (np.zeros((1, 2)), 0.0, 0.0) if turns is None else turns
     routes = [r for r in range(len(sol.rwork)) if sol.rsize[r]]
     dur = [float(sol.rwork[r]) for r in routes]
     groups = assign(dur, m, swap)
@@ -40,9 +43,9 @@ def balanced(sol: Any, m: int, swap: float, limit: float, tank: float, dose: np.
         if cands.size == 0:
             break
         span, u, a, b = best_relocation(cands, top, drone_of, load, n, sol.succ, sol.pred,
-                                        sol.route, sol.legc, sol.rwork, sol.rload,
-                                        sol.rsize, dose, near, ncost, base, limit, tank,
-                                        rtol)
+                                        sol.route, sol.legc, sol.turnc, sol.rwork,
+                                        sol.rload, sol.rsize, dose, near, ncost, base, xy,
+                                        delay, home, limit, tank, rtol)
         if not span < load[top] * (1 - 1e-12):
             break
         r, rv = int(sol.route[u]), int(sol.route[a])
@@ -51,7 +54,7 @@ def balanced(sol: Any, m: int, swap: float, limit: float, tank: float, dose: np.
         sol.succ[pu], sol.pred[su] = su, pu
         sol.succ[a], sol.pred[u], sol.succ[u], sol.pred[b] = u, a, b, u
         for x in (r, rv):
-            rebuild(x, n, *sol.arrays(), dose, near, ncost, base)
+            rebuild(x, n, *sol.arrays(), dose, near, ncost, base, xy, delay, home)
         load[top] += sol.rwork[r] - before[0]
         load[drone_of[rv]] += sol.rwork[rv] - before[1]
     per_drone = [[_members(sol, r) for r in rs if sol.rsize[r]] for rs in mine]

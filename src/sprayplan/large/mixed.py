@@ -40,6 +40,7 @@ from ..sorties.schedule_mixed import assign_mixed
 from .costs import SparseCosts, pair_costs, sparse_costs
 from .solve import (
     ACCEPT,
+    NO_TURNS,
     RTOL,
     SCHEDULE_EVERY,
     K,
@@ -108,8 +109,8 @@ class Part:
     sol: Sortied
 
     def args(self) -> tuple[Any, ...]:
-        return (self.dose, self.near, self.ncost, self.base, self.limit, self.kind.tank,
-                self.kind.swap, RTOL)
+        return (self.dose, self.near, self.ncost, self.base, *NO_TURNS, self.limit,
+                self.kind.tank, self.kind.swap, RTOL)
 
     def sorties(self) -> list[list[int]]:
         return [self.ids[np.asarray(s, dtype=np.int64)].tolist() for s in self.sol.sorties()]
@@ -274,8 +275,7 @@ def _part(sc: SparseCosts, kd: DroneType, ids: np.ndarray, chunks: list[np.ndarr
 def _rebuild(part: Part) -> None:
     s = part.sol
     for r in range(len(s.rwork)):
-        rebuild(r, s.n, s.succ, s.pred, s.route, s.pos, s.legc, s.cumw, s.cuml, s.rwork,
-                s.rload, s.rsize, part.dose, part.near, part.ncost, part.base)
+        rebuild(r, s.n, *s.arrays(), part.dose, part.near, part.ncost, part.base, *NO_TURNS)
 
 
 def durations(mission: Mission, kinds: list[DroneType], costs: list[SparseCosts],

@@ -23,7 +23,7 @@ from typing import Any
 import numpy as np
 
 from .._kernels import cvrp
-from .._kernels.split_sparse import split_total
+from .._kernels.split_sparse import split_turned, tour_turns
 from ..errors import InfeasibleError
 from ..mission import Mission
 from ..plan import Plan
@@ -42,6 +42,23 @@ RTOL = 1e-9
 K = 16  # neighbours per target
 ACCEPT = 5e-5  # relative worsening of the total accepted at the start (none at the end)
 SCHEDULE_EVERY = 50  # iterations between schedules of an improved solution
+
+
+Turns = tuple[np.ndarray, float, float]
+NO_TURNS = (np.zeros((1, 2)), 0.0, 0.0)  # the kernels' turn arguments without turn terms
+
+
+def turn_model(mission: Mission, drone: int = 0) -> Turns:
+    """The kernels' turn arguments for ``drone`` (``_kernels/cvrp.py``): (xy of the
+    targets' flight points with the base's in the last row, the delay of a half turn's
+    difference, 1.0 when the return to the base turns too)."""
+    d = mission.drones[drone]
+    if not d.flies_vehicle:
+        return NO_TURNS
+    assert d.vehicle is not None
+    pts = np.asarray(mission.flight_points, dtype=np.float64)
+    xy = np.ascontiguousarray(np.concatenate([pts[1:, :2], pts[:1, :2]]))
+    return xy, float(d.vehicle.SPRAYPLAN_TURN_DELAY), 0.0 if mission.heights is None else 1.0
 
 
 def hilbert_order(xy: np.ndarray, bits: int = 16) -> np.ndarray:
@@ -76,6 +93,7 @@ class Sortied:
     route: np.ndarray
     pos: np.ndarray
     legc: np.ndarray
+    turnc: np.ndarray
     cumw: np.ndarray
     cuml: np.ndarray
     rwork: np.ndarray
@@ -83,8 +101,8 @@ class Sortied:
     rsize: np.ndarray
 
     def arrays(self) -> tuple[np.ndarray, ...]:
-        return (self.succ, self.pred, self.route, self.pos, self.legc, self.cumw, self.cuml,
-                self.rwork, self.rload, self.rsize)
+        return (self.succ, self.pred, self.route, self.pos, self.legc, self.turnc, self.cumw,
+                self.cuml, self.rwork, self.rload, self.rsize)
 
     def copy(self) -> Sortied:
         return Sortied(self.n, *(a.copy() for a in self.arrays()))
@@ -119,16 +137,17 @@ def linked(n: int, sorties: list[list[int]], spare: int) -> Sortied:
             succ[a] = b
     sol = Sortied(n, succ, np.arange(size, dtype=np.int64), np.zeros(size, dtype=np.int64),
                   np.zeros(size, dtype=np.int64), np.zeros(size), np.zeros(size),
-                  np.zeros(size), np.zeros(slots), np.zeros(slots),
+                  np.zeros(size), np.zeros(size), np.zeros(slots), np.zeros(slots),
                   np.zeros(slots, dtype=np.int64))
     return sol
 
 
 def _rebuild_all(sol: Sortied, dose: np.ndarray, near: np.ndarray, ncost: np.ndarray,
-                 base: np.ndarray) -> None:
+                 base: np.ndarray, turns: Turns | None = None) -> None:
+    xy, delay, home = NO_TURNS if turns is None else turns
     for r in range(len(sol.rwork)):
-        rebuild(r, sol.n, sol.succ, sol.pred, sol.route, sol.pos, sol.legc, sol.cumw, sol.cuml,
-                sol.rwork, sol.rload, sol.rsize, dose, near, ncost, base)
+        rebuild(r, sol.n, *sol.arrays(), dose, near, ncost, base, xy, delay, home)
+
 
 
 def with_legs(sc: SparseCosts, pairs: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -169,7 +188,8 @@ def fleet_limits(mission: Mission) -> Limits:
                   math.inf if d.tank is None else float(d.tank), float(d.swap_time))
 
 
-def start_sorties(sc: SparseCosts, lim: Limits, m: int) -> list[list[int]]:
+def start_sorties(sc: SparseCosts, lim: Limits, m: int, turns: Turns = NO_TURNS
+                  ) -> list[list[int]]:
     """The start: splits of two giant tours, along a Hilbert curve and along the rows
     (``strips.strip_order``), each by the least total work + swaps and, when the
     drones fly few sorties each, also within shorter limits (more, shorter sorties,
@@ -185,7 +205,7 @@ def start_sorties(sc: SparseCosts, lim: Limits, m: int) -> list[list[int]]:
                 break
             try:
                 _, cut, dur = split_giant(sc, tour, Limits(lim.limit * share, lim.tank,
-                                                           lim.swap), total=True)
+                                                           lim.swap), total=True, turns=turns)
             except InfeasibleError:
                 break
             total = float(sum(dur)) + lim.swap * len(cut)
@@ -200,15 +220,18 @@ SHARES = (1.0, 0.995, 0.99, 0.985, 0.98, 0.975, 0.97, 0.96, 0.95, 0.94, 0.93, 0.
 FEW = 40  # sorties per drone below which the shorter-sortie splits are tried
 
 
-def split_giant(sc: SparseCosts, tour: np.ndarray, lim: Limits, total: bool = False
-                ) -> Any:
-    """The giant tour cut into sorties (least total work + swaps); with ``total``,
-    (that total, the sorties, their costs)."""
-    legs = sc.legs(tour[:-1], tour[1:]) if len(tour) > 1 else np.zeros(0)
+def split_giant(sc: SparseCosts, tour: np.ndarray, lim: Limits, total: bool = False,
+                turns: Turns = NO_TURNS, legs: np.ndarray | None = None) -> Any:
+    """The giant tour cut into sorties (least total work + swaps, turn terms included);
+    with ``total``, (that total, the sorties, their costs). ``legs``: the legs between
+    consecutive targets of the tour (inf: never in one sortie), else from the model."""
+    if legs is None:
+        legs = sc.legs(tour[:-1], tour[1:]) if len(tour) > 1 else np.zeros(0)
     dose = np.asarray(sc.mission.dose, dtype=np.float64)
     base = np.asarray(sc.base)
-    value, starts = split_total(tour, np.ascontiguousarray(legs), base, dose,
-                                lim.limit, lim.tank, lim.swap, RTOL)
+    inner, first, last, single = tour_turns(tour, *turns)
+    value, starts = split_turned(tour, np.ascontiguousarray(legs), base, dose, inner, first,
+                                 last, single, lim.limit, lim.tank, lim.swap, RTOL)
     if not math.isfinite(value):
         raise InfeasibleError("no split of the field into sorties fits the drones' endurance "
                               "and tanks; check the fleet")
@@ -216,10 +239,55 @@ def split_giant(sc: SparseCosts, tour: np.ndarray, lim: Limits, total: bool = Fa
     cut = [tour[a:b].tolist() for a, b in zip(bounds[:-1], bounds[1:])]
     if not total:
         return cut
-    inner = np.concatenate([[0.0], np.cumsum(legs)])
-    dur = [float(base[tour[a]] + inner[b - 1] - inner[a] + base[tour[b - 1]])
-           for a, b in zip(bounds[:-1], bounds[1:])]
+    # each sortie's work: its legs, base legs and turn terms, as split_turned counts them
+    step = np.concatenate([[0.0], np.cumsum(np.where(np.isfinite(legs), legs, 0.0)
+                                            + inner[1:])]) if len(tour) > 1 else np.zeros(1)
+    dur = []
+    for a, b in zip(bounds[:-1], bounds[1:]):
+        w = float(base[tour[a]] + base[tour[b - 1]])
+        if b - a == 1:
+            w += float(single[a])
+        else:  # legs a .. b-2 and the inner turns a+1 .. b-2
+            w += float(step[b - 1] - step[a] - inner[b - 1] + first[a] + last[b - 1])
+        dur.append(w)
     return float(value), cut, dur
+
+
+def resplit(sol: Sortied, sc: SparseCosts, lim: Limits, turns: Turns, near: np.ndarray,
+            ncost: np.ndarray, rank: np.ndarray) -> list[list[int]] | None:
+    """The sorties of ``sol`` joined into one giant tour (in the order of their mean
+    ``rank``, each from its lower-ranked end) and split again by ``split_turned``, with
+    only the legs the kernels know; the new sorties when that lowers the total work +
+    swaps, else None. The current cut is one split of that tour, so the result is never
+    worse."""
+    sorties = sol.sorties()
+    if len(sorties) < 2:
+        return None
+    keys = [float(np.mean(rank[s])) for s in sorties]
+    parts = []
+    for i in np.argsort(keys, kind="stable").tolist():
+        s = sorties[i]
+        parts.append(s if rank[s[0]] <= rank[s[-1]] else s[::-1])
+    tour = np.asarray([t for s in parts for t in s], dtype=np.int64)
+    legs = known_legs(tour, near, ncost)
+    value, cut, _ = split_giant(sc, tour, lim, total=True, turns=turns, legs=legs)
+    if not value < sol.objective(lim.swap) * (1 - 1e-12):
+        return None
+    return cut
+
+
+def known_legs(tour: np.ndarray, near: np.ndarray, ncost: np.ndarray) -> np.ndarray:
+    """Costs of the legs tour[q] -> tour[q + 1] that the neighbour lists hold, inf for
+    the others."""
+    a, b = tour[:-1], tour[1:]
+    out = np.full(len(a), np.inf)
+    hit = near[a] == b[:, None]
+    rows = np.flatnonzero(hit.any(axis=1))
+    out[rows] = ncost[a[rows], hit[rows].argmax(axis=1)]
+    back = near[b] == a[:, None]
+    rows = np.flatnonzero(back.any(axis=1) & ~hit.any(axis=1))
+    out[rows] = ncost[b[rows], back[rows].argmax(axis=1)]
+    return out
 
 
 def schedule(sol: Sortied, m: int, lim: Limits) -> tuple[float, list[list[list[int]]]]:
@@ -239,31 +307,45 @@ def schedule(sol: Sortied, m: int, lim: Limits) -> tuple[float, list[list[list[i
     return span, [[sorties[i] for i in g] for g in groups]
 
 
+RESPLIT_EVERY = 200  # iterations between re-splits of the current solution
+
+
 def search(mission: Mission, *, method: str, stop: Stop, seed: int,
            progress: Progress | None, initial: Plan | None = None) -> Result:
     """Plan a large uniform-fleet mission with sorties; see the module doc. ``initial``
     (a plan of this mission) replaces steps 1-2: its sorties are the start."""
     t0 = time.perf_counter()
+    spent = dict.fromkeys(("start", "first search", "ruin", "repair search", "resplit",
+                           "schedule", "finish"), 0.0)  # seconds, where the time goes
     rng = np.random.default_rng(seed)
     mission.check_feasible()
     lim = fleet_limits(mission)
     sc = sparse_costs(mission, 0, K)
+    turns = turn_model(mission)
     n = mission.n
     if initial is not None:
         sorties = [list(x) for r in initial.routes for x in r.sorties if len(x)]
     else:
-        sorties = start_sorties(sc, lim, mission.m)
+        sorties = start_sorties(sc, lim, mission.m, turns)
     pairs = np.asarray([(a, b) for s in sorties for a, b in zip(s[:-1], s[1:])],
                        dtype=np.int64).reshape(-1, 2)
     near, ncost = with_legs(sc, pairs)
     dose = np.ascontiguousarray(np.asarray(mission.dose, dtype=np.float64))
     base = np.asarray(sc.base)
     spare = max(8, len(sorties) // 10)
-    sol = linked(n, sorties, spare)
-    _rebuild_all(sol, dose, near, ncost, base)
-    args = (dose, near, ncost, base, lim.limit, lim.tank, lim.swap, RTOL)
+
+    def relinked(ss: list[list[int]]) -> Sortied:
+        out = linked(n, ss, spare)
+        _rebuild_all(out, dose, near, ncost, base, turns)
+        return out
+
+    sol = relinked(sorties)
+    args = (dose, near, ncost, base, *turns, lim.limit, lim.tank, lim.swap, RTOL)
     order = rng.permutation(n).astype(np.int64)
+    tick = time.perf_counter()
+    spent["start"] = tick - t0
     local_search(order, 50 * n, n, *sol.arrays(), *args)
+    spent["first search"] = time.perf_counter() - tick
     value = sol.objective(lim.swap)
     best = sol.copy()
     kept = schedule(best, mission.m, lim)  # the best schedule seen (by its makespan)
@@ -273,12 +355,28 @@ def search(mission: Mission, *, method: str, stop: Stop, seed: int,
     iteration = 0
     fresh = False  # a better total since the last schedule
     current, cur_value = best, value
-    start_value, unplaced = value, 0
+    start_value, unplaced, resplits = value, 0, 0
     xy = np.asarray(mission.flight_points, dtype=np.float64)
     along = np.ascontiguousarray(xy[1:, :2] @ row_direction(xy[1:, :2], np.asarray(sc.near)[:, 0]))
     keys = (along, np.ascontiguousarray(np.hypot(*(xy[1:, :2] - xy[0, :2]).T)))
+    rank = np.empty(n, dtype=np.float64)
+    rank[strip_order(xy[1:, :2], np.asarray(sc.near)[:, 0], xy[0, :2])] = np.arange(n)
     while not stop(history[-1][1]):
         iteration += 1
+        if iteration % RESPLIT_EVERY == 0:  # the giant tour of the current sorties, cut anew
+            tick = time.perf_counter()
+            cut = resplit(current, sc, lim, turns, near, ncost, rank)
+            if cut is not None:
+                trial = relinked(cut)
+                local_search(rng.permutation(n).astype(np.int64), 2 * n, n, *trial.arrays(),
+                             *args)
+                resplits += 1
+                current, cur_value = trial, trial.objective(lim.swap)
+                if cur_value < value * (1 - 1e-12):
+                    value, best = cur_value, trial
+                    fresh = True
+            spent["resplit"] += time.perf_counter() - tick
+        tick = time.perf_counter()
         trial = current.copy()
         size = int(rng.integers(5, 41))
         if touched.shape[0] < size:
@@ -287,18 +385,21 @@ def search(mission: Mission, *, method: str, stop: Stop, seed: int,
         removed, back = ruin_recreate(int(rng.integers(0, 2**31 - 1)), size, n,
                                       *trial.arrays(), *args, touched, keys[(way - 1) // 2],
                                       0.0 if way == 0 else (1.0 if way % 2 else -1.0))
+        tock = time.perf_counter()
+        spent["ruin"] += tock - tick
         if back < removed:
             unplaced += 1
             continue
         local_search(_around(touched[:back], near), 10 * size, n, *trial.arrays(), *args)
         v = trial.objective(lim.swap)
+        tick = time.perf_counter()
+        spent["repair search"] += tick - tock
         # threshold acceptance: a little worse is kept early on, nothing worse at the end
         f = stop.fraction()
         slack = ACCEPT * (1.0 - (0.0 if f is None else min(1.0, f)))
         if v <= cur_value * (1 + slack + 1e-12):
             if np.count_nonzero(trial.rsize == 0) < 2:  # keep empty sorties for the ruin
-                trial = linked(n, trial.sorties(), spare)
-                _rebuild_all(trial, dose, near, ncost, base)
+                trial = relinked(trial.sorties())
             current, cur_value = trial, v
             if v < value * (1 - 1e-12):
                 value, best = v, trial
@@ -307,6 +408,7 @@ def search(mission: Mission, *, method: str, stop: Stop, seed: int,
             fresh = False
             got = schedule(best, mission.m, lim)
             now = time.perf_counter()
+            spent["schedule"] += now - tick
             if got[0] < kept[0] * (1 - 1e-12):
                 kept = got
                 history.append((now - t0, got[0]))
@@ -315,19 +417,22 @@ def search(mission: Mission, *, method: str, stop: Stop, seed: int,
                 if progress is not None:
                     progress(ProgressEvent(method, iteration, now - t0, history[-1][1],
                                            stop.fraction()))
+    tick = time.perf_counter()
     got = balanced(best.copy(), mission.m, lim.swap, lim.limit, lim.tank, dose, near, ncost,
-                   base, RTOL)
+                   base, RTOL, turns=turns)
     if got[0] < kept[0] * (1 - 1e-12):
         kept = got
         history.append((time.perf_counter() - t0, got[0]))
     per_drone = kept[1]
     # flown in the quicker direction, each sortie within its battery by the real turns
     plan = fit_true_times(Plan.from_sorties(mission, per_drone).oriented())
+    spent["finish"] = time.perf_counter() - tick
     return Result(plan=plan, method=method, seed=seed, runtime=0.0, iterations=iteration,
                   history=history, stats={"phase": "large-field sorties",
                                           "sorties": sum(len(s) for s in per_drone),
                                           "total_work": value, "start_work": start_value,
-                                          "unplaced": unplaced})
+                                          "unplaced": unplaced, "resplits": resplits,
+                                          "seconds": spent})
 
 
 def _around(targets: np.ndarray, near: np.ndarray) -> np.ndarray:
