@@ -17,7 +17,9 @@ starts), which reports its peak resident memory (``ru_maxrss``). Per field size:
   as a CVRP with a duration limit (depot = base, capacity = tank in mL, fixed cost = swap,
   integer ms costs rounded up = the same symmetric costs as ours), its routes assigned to
   the drones by the same scheduler; PyVRP needs the dense n x n matrices, so it runs only
-  where they fit; memetic runs beside it at the same time limit.
+  where they fit; memetic runs beside it at the same time limit. At the first size (--n,
+  --time) it runs too when its matrices, and its peak at --peer-n scaled by n^2, fit the
+  memory available; else the table says so.
 
     python benchmarks/orchard.py [--n 20000] [--m 10] [--time 120] [--big 50000]
         [--big-time 60] [--peer-n 2000] [--peer-time 60] [--seed 0]
@@ -253,7 +255,31 @@ def print_parts(parts: dict, scale: float) -> None:  # type: ignore[type-arg]
           f"{100 * (tp - tb) / scale:11.2f}%")
 
 
-def report_peer(n: int, m: int, seconds: float, seed: int) -> None:
+def available_mb() -> float:
+    """MemAvailable of this machine, MB (inf when unknown)."""
+    try:
+        with open("/proc/meminfo") as f:
+            for line in f:
+                if line.startswith("MemAvailable:"):
+                    return float(line.split()[1]) / 1024.0
+    except OSError:
+        pass
+    return math.inf
+
+
+def peer_need_mb(n: int, measured: dict | None) -> tuple[float, float]:  # type: ignore[type-arg]
+    """(MB the peer's dense matrices alone take at n: our cost matrix, its int copy and
+    PyVRP's distance and duration matrices, 8 bytes an entry each; its measured peak at
+    a smaller field scaled by the square of the size, or 0)."""
+    dense = 4 * 8.0 * (n + 1) ** 2 / 2**20
+    if measured is None:
+        return dense, 0.0
+    return dense, measured["peak_mb"] * ((n + 1) / (measured["n"] + 1)) ** 2
+
+
+def report_peer(n: int, m: int, seconds: float, seed: int, big: tuple[int, float] | None = None
+                ) -> None:
+    """PyVRP beside memetic at n (and at ``big`` = (size, seconds) when it can fit)."""
     ours = run({"kind": "memetic", "n": n, "m": m, "seed": seed, "time": seconds,
                 "parts": True})
     try:
@@ -272,6 +298,21 @@ def report_peer(n: int, m: int, seconds: float, seed: int) -> None:
     for name, r in (("memetic", ours), ("pyvrp", peer)):
         print(f"\n{name}:")
         print_parts(r["parts"], m * r["bound"])
+    if big is None or big[0] <= n:
+        return
+    size, limit = big
+    dense, scaled = peer_need_mb(size, peer)
+    free = available_mb()
+    if max(dense, scaled) > min(free, PEER_MAX_MB):
+        print(f"\n## peer at n = {size}: PyVRP not run: its dense matrices alone take "
+              f"{dense / 1024:.1f} GB, and its {peer['peak_mb']:.0f} MB peak at n = {peer['n']} "
+              f"scaled by n^2 is {scaled / 1024:.0f} GB; {free / 1024:.1f} GB are available "
+              f"(the target there is 2 GB; ours takes well under it, above)")
+        return
+    report_peer(size, m, limit, seed)
+
+
+PEER_MAX_MB = 16384.0  # the most this benchmark lets the peer take
 
 
 def main() -> None:
@@ -294,8 +335,8 @@ def main() -> None:
     report_size(args.n, args.m, args.time, args.seed)
     if args.big:
         report_size(args.big, args.m, args.big_time, args.seed)
-    if args.peer_n:
-        report_peer(args.peer_n, args.m, args.peer_time, args.seed)
+    if args.peer_n:  # and beside the first size at its time, where PyVRP can fit
+        report_peer(args.peer_n, args.m, args.peer_time, args.seed, (args.n, args.time))
 
 
 if __name__ == "__main__":

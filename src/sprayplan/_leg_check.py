@@ -34,6 +34,7 @@ from __future__ import annotations
 
 import math
 import weakref
+from functools import cached_property
 from typing import Any
 
 import numpy as np
@@ -107,7 +108,7 @@ class Move:
     def __init__(self, length: float, vmax: float, amax: float, jerk: float,
                  snap: float) -> None:
         self.length = length
-        self.pieces: list[tuple[str, float, float]] = []
+        self._shape: tuple[float, float, float, float, float] | None = None
         self.t_acc = 0.0
         self.v = 0.0
         self.total = 0.0
@@ -135,11 +136,20 @@ class Move:
         self.v = am * (pulse + t4)
         cruise = max(length - self.v * self.t_acc, 0.0) / self.v
         self.total = 2.0 * self.t_acc + cruise
+        self._shape = (tj, t2, t4, jm, cruise)
+
+    @cached_property
+    def pieces(self) -> list[tuple[str, float, float]]:
+        """The move's jerk pieces (kind, duration, jerk), built when a state is asked for
+        (most legs need only ``total``)."""
+        if self._shape is None:
+            return []
+        tj, t2, t4, jm, cruise = self._shape
         acc = [("rise", tj, jm), ("hold", t2, jm), ("fall", tj, jm), ("hold", t4, 0.0),
                ("rise", tj, -jm), ("hold", t2, -jm), ("fall", tj, -jm)]
         dec = [("rise", tj, -jm), ("hold", t2, -jm), ("fall", tj, -jm), ("hold", t4, 0.0),
                ("rise", tj, jm), ("hold", t2, jm), ("fall", tj, jm)]
-        self.pieces = [*acc, ("hold", cruise, 0.0), *dec]
+        return [*acc, ("hold", cruise, 0.0), *dec]
 
     def state1(self, t: float) -> tuple[float, float, float]:
         """``state`` at one time, in plain floats."""

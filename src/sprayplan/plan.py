@@ -79,6 +79,9 @@ class Plan:
     routes: tuple[Route, ...]
     lower_bound: float | None = None
     info: dict[str, object] = field(default_factory=dict, compare=False)
+    # the flown legs of each (drone, sortie) asked for: metrics and schedules share them
+    _legs: dict[tuple[int, Sortie], np.ndarray] = field(default_factory=dict, init=False,
+                                                         repr=False, compare=False)
 
     @classmethod
     def from_sorties(
@@ -103,7 +106,14 @@ class Plan:
         return cls.from_sorties(mission, [[t] for t in tours], lower_bound)
 
     def with_lower_bound(self, lower_bound: float | None) -> Plan:
-        return Plan(self.mission, self.routes, lower_bound, dict(self.info))
+        return self.derived(self.routes, lower_bound, self.info)
+
+    def derived(self, routes: tuple[Route, ...], lower_bound: float | None,
+                info: dict[str, object]) -> Plan:
+        """A plan of the same mission that shares this one's flown legs already timed."""
+        out = Plan(self.mission, routes, lower_bound, dict(info))
+        object.__setattr__(out, "_legs", self._legs)
+        return out
 
     def oriented(self) -> Plan:
         """The plan with every vehicle-model sortie flown in its quicker direction.
@@ -129,7 +139,7 @@ class Plan:
             routes.append(Route(r.drone, tuple(sorties)))
         if not changed:
             return self
-        return Plan(self.mission, tuple(routes), self.lower_bound, dict(self.info))
+        return self.derived(tuple(routes), self.lower_bound, self.info)
 
     @property
     def tours(self) -> list[list[int]]:
@@ -146,9 +156,15 @@ class Plan:
 
     def sortie_legs(self, drone: int, sortie: Sequence[int]) -> np.ndarray:
         """Seconds of each leg of one sortie, base to base, as flown: the leg times with
-        the real turn at every stop (``Mission.route_leg_times``)."""
-        nodes = np.concatenate([[0], np.asarray(sortie, dtype=np.int64) + 1, [0]])
-        return self.mission.route_leg_times(drone, nodes)
+        the real turn at every stop (``Mission.route_leg_times``); read-only."""
+        key = (drone, tuple(int(t) for t in sortie))
+        got = self._legs.get(key)
+        if got is None:
+            nodes = np.concatenate([[0], np.asarray(sortie, dtype=np.int64) + 1, [0]])
+            got = np.asarray(self.mission.route_leg_times(drone, nodes), dtype=np.float64)
+            got.setflags(write=False)
+            self._legs[key] = got
+        return got
 
     def sortie_litres(self, sortie: Sequence[int]) -> float:
         """Litres one sortie sprays (its tank load)."""

@@ -10,7 +10,7 @@ from typing import Any
 
 from ._leg_check import LegTimes
 from .errors import PlanValidationError
-from .plan import Plan
+from .plan import Plan, SortieTimes, Visit
 
 
 def _close(a: float, b: float, tol: float) -> bool:
@@ -37,7 +37,8 @@ def check(plan: Plan, reported: Mapping[str, Any] | None = None, tol: float = 1e
     times = LegTimes.of(mission)
     # where a leg's own time is an interval (a tie at a corner limit, see _leg_check), the
     # plan's figure picks the point in it; anything outside the interval is still caught
-    planned = _planned_legs(plan)
+    claimed = _claims(plan)
+    planned = _planned_legs(*claimed) if claimed is not None else {}
 
     if len(plan.routes) != m:
         out.append(f"plan has {len(plan.routes)} routes for {m} drones")
@@ -130,7 +131,9 @@ def check(plan: Plan, reported: Mapping[str, Any] | None = None, tol: float = 1e
                         f"reported drone {k} working time {float(per[k]):.6f}, "
                         f"recomputed {value:.6f}"
                     )
-    out.extend(_check_timing(plan, arrivals, spans, reported, tol))
+    if claimed is None:  # names only targets, but not one route per drone
+        claimed = plan.schedule(), plan.sortie_schedule()
+    out.extend(_check_timing(*claimed, arrivals, spans, reported, tol))
     lb = plan.lower_bound
     if lb is not None and fresh["makespan"] < lb * (1 - tol) - tol:
         out.append(f"makespan {fresh['makespan']:.6f} is below the lower bound {lb:.6f}")
@@ -146,31 +149,38 @@ def _pick(span: tuple[float, float], planned: float | None) -> float:
     return lo if planned is None else min(max(planned, lo), hi)
 
 
-def _planned_legs(plan: Plan) -> dict[tuple[int, int, int], float]:
-    """The plan's own duration of every leg, (drone, sortie, leg), from its schedule; empty
-    when the plan names a non-target (the checks then stop before the timing)."""
+def _claims(plan: Plan) -> tuple[list[Visit], list[SortieTimes]] | None:
+    """The plan's own schedule of sprays and of sorties (built once, checked below); None
+    when the plan names a non-target or has not one route per drone."""
     n = plan.mission.n
     if not all(isinstance(t, int) and not isinstance(t, bool) and 0 <= t < n
                for r in plan.routes for s in r.sorties for t in s) \
             or len(plan.routes) != plan.mission.m:
-        return {}
+        return None
+    return plan.schedule(), plan.sortie_schedule()
+
+
+def _planned_legs(visits: list[Visit], sorties: list[SortieTimes]
+                  ) -> dict[tuple[int, int, int], float]:
+    """The plan's own duration of every leg, (drone, sortie, leg), from its schedule."""
     out: dict[tuple[int, int, int], float] = {}
     last: dict[tuple[int, int], tuple[int, float]] = {}
-    for st in plan.sortie_schedule():
+    for st in sorties:
         last[(st.drone, st.sortie)] = (0, st.takeoff)
-    for v in plan.schedule():
+    for v in visits:
         key = (v.drone, v.sortie)
         q, t = last.get(key, (0, 0.0))
         out[(v.drone, v.sortie, v.seq)] = v.arrive - t
         last[key] = (v.seq + 1, v.depart)
-    for st in plan.sortie_schedule():
+    for st in sorties:
         q, t = last[(st.drone, st.sortie)]
         out[(st.drone, st.sortie, q)] = st.landing - t
     return out
 
 
 def _check_timing(
-    plan: Plan,
+    visits: list[Visit],
+    sorties: list[SortieTimes],
     arrivals: dict[tuple[int, int, int], tuple[float, float]],
     spans: dict[tuple[int, int], tuple[float, float]],
     reported: Mapping[str, Any] | None,
@@ -178,7 +188,7 @@ def _check_timing(
 ) -> list[str]:
     """The plan's schedule (sprays and sortie takeoffs/landings) against the timeline above."""
     out: list[str] = []
-    for v in plan.schedule():
+    for v in visits:
         mine = arrivals.get((v.drone, v.sortie, v.seq))
         if mine is None:
             out.append(f"schedule lists drone {v.drone} sortie {v.sortie} stop {v.seq}, "
@@ -186,7 +196,7 @@ def _check_timing(
         elif not (_close(v.arrive, mine[0], tol) and _close(v.depart, mine[1], tol)):
             out.append(f"drone {v.drone} sortie {v.sortie} stop {v.seq}: schedule says "
                        f"{v.arrive:.3f}-{v.depart:.3f} s, recomputed {mine[0]:.3f}-{mine[1]:.3f} s")
-    for st in plan.sortie_schedule():
+    for st in sorties:
         span = spans.get((st.drone, st.sortie))
         if span is not None and not (_close(st.takeoff, span[0], tol)
                                      and _close(st.landing, span[1], tol)):

@@ -190,14 +190,16 @@ def fleet_limits(mission: Mission) -> Limits:
 
 def start_sorties(sc: SparseCosts, lim: Limits, m: int, turns: Turns = NO_TURNS
                   ) -> list[list[int]]:
-    """The start: splits of two giant tours, along a Hilbert curve and along the rows
-    (``strips.strip_order``), each by the least total work + swaps and, when the
-    drones fly few sorties each, also within shorter limits (more, shorter sorties,
+    """The start: splits of three giant tours, along a Hilbert curve and along the rows
+    (``strips.strip_order``, the first row flown either way), each by the least total
+    work + swaps and, when the drones fly few sorties each, also within shorter limits (more, shorter sorties,
     which even out over the drones); the split whose schedule has the least makespan
     (then total)."""
     pts = np.asarray(sc.mission.flight_points)
+    nearest = np.asarray(sc.near)[:, 0]
     tours = (hilbert_order(pts[1:, :2]).astype(np.int64),
-             strip_order(pts[1:, :2], np.asarray(sc.near)[:, 0], pts[0, :2]))
+             strip_order(pts[1:, :2], nearest, pts[0, :2]),
+             strip_order(pts[1:, :2], nearest, pts[0, :2], flip=True))
     best: tuple[float, float, list[list[int]]] | None = None
     for tour in tours:
         for c, share in enumerate(SHARES):
@@ -290,6 +292,63 @@ def known_legs(tour: np.ndarray, near: np.ndarray, ncost: np.ndarray) -> np.ndar
     return out
 
 
+def members(sol: Sortied, r: int) -> list[int]:
+    """Targets of sortie r in flight order."""
+    d = sol.n + r
+    x, out = int(sol.succ[d]), []
+    while x != d:
+        out.append(x)
+        x = int(sol.succ[x])
+    return out
+
+
+def recut(sol: Sortied, routes: list[int], rank: np.ndarray | None, sc: SparseCosts,
+          lim: Limits, turns: Turns, near: np.ndarray, ncost: np.ndarray
+          ) -> tuple[float, list[list[int]]] | None:
+    """A window of sorties cut anew: their targets in ascending ``rank`` (None: the
+    sorties ``routes`` joined in the given order, each as it flies), split by
+    ``split_turned`` on the legs the kernels know; (gain in total work + swaps, the
+    new sorties) when that gains, else None."""
+    parts = [members(sol, r) for r in routes]
+    if rank is None:
+        tour = np.asarray([t for p in parts for t in p], dtype=np.int64)
+    else:
+        ids = np.asarray([t for p in parts for t in p], dtype=np.int64)
+        tour = ids[np.argsort(rank[ids], kind="stable")]
+    now = float(sum(sol.rwork[r] for r in routes)) + lim.swap * len(routes)
+    try:
+        value, cut, _ = split_giant(sc, tour, lim, total=True, turns=turns,
+                                    legs=known_legs(tour, near, ncost))
+    except InfeasibleError:
+        return None
+    gain = now - value
+    if not gain > 1e-9 * max(1.0, now):
+        return None
+    return gain, cut
+
+
+def replace(sol: Sortied, routes: list[int], cut: list[list[int]], rebuild_args: tuple[Any, ...]
+            ) -> bool:
+    """Sorties ``routes`` of ``sol`` replaced by ``cut`` (in place; more sorties take
+    empty slots); False, and nothing changed, when there are too few empty slots."""
+    n = sol.n
+    slots = list(routes)
+    if len(cut) > len(slots):
+        spare = [int(r) for r in np.flatnonzero(sol.rsize == 0) if int(r) not in routes]
+        if len(spare) < len(cut) - len(slots):
+            return False
+        slots += spare[:len(cut) - len(slots)]
+    for i, r in enumerate(slots):
+        d = n + r
+        chain = [d, *(cut[i] if i < len(cut) else []), d]
+        for x, y in zip(chain[:-1], chain[1:]):
+            sol.succ[x] = y
+            sol.pred[y] = x
+    for r in slots:
+        rebuild(r, n, *sol.arrays(), *rebuild_args)
+    return True
+
+
 def schedule(sol: Sortied, m: int, lim: Limits) -> tuple[float, list[list[list[int]]]]:
     """(makespan, sorties per drone): the makespan schedule of the sorties' costs."""
     sorties, dur = [], []
@@ -308,6 +367,8 @@ def schedule(sol: Sortied, m: int, lim: Limits) -> tuple[float, list[list[list[i
 
 
 RESPLIT_EVERY = 200  # iterations between re-splits of the current solution
+RECUT_SHARE = 0.5  # of the iterations: a window of sorties cut anew (else a ruin)
+WINDOW = 6  # sorties either side of a random target, at most, in a window
 
 
 def search(mission: Mission, *, method: str, stop: Stop, seed: int,
@@ -316,7 +377,7 @@ def search(mission: Mission, *, method: str, stop: Stop, seed: int,
     (a plan of this mission) replaces steps 1-2: its sorties are the start."""
     t0 = time.perf_counter()
     spent = dict.fromkeys(("start", "first search", "ruin", "repair search", "resplit",
-                           "schedule", "finish"), 0.0)  # seconds, where the time goes
+                           "recut", "schedule", "finish"), 0.0)  # seconds, where the time goes
     rng = np.random.default_rng(seed)
     mission.check_feasible()
     lim = fleet_limits(mission)
@@ -355,19 +416,52 @@ def search(mission: Mission, *, method: str, stop: Stop, seed: int,
     iteration = 0
     fresh = False  # a better total since the last schedule
     current, cur_value = best, value
-    start_value, unplaced, resplits = value, 0, 0
+    start_value, unplaced, resplits, recuts = value, 0, 0, 0
     xy = np.asarray(mission.flight_points, dtype=np.float64)
     along = np.ascontiguousarray(xy[1:, :2] @ row_direction(xy[1:, :2], np.asarray(sc.near)[:, 0]))
     keys = (along, np.ascontiguousarray(np.hypot(*(xy[1:, :2] - xy[0, :2]).T)))
-    rank = np.empty(n, dtype=np.float64)
-    rank[strip_order(xy[1:, :2], np.asarray(sc.near)[:, 0], xy[0, :2])] = np.arange(n)
+    ranks = []
+    for flip in (False, True):  # positions along the two strip tours
+        r = np.empty(n, dtype=np.float64)
+        r[strip_order(xy[1:, :2], np.asarray(sc.near)[:, 0], xy[0, :2], flip)] = np.arange(n)
+        ranks.append(r)
+    rank = ranks[0]
+    by_rank = np.argsort(rank, kind="stable")
+    place = np.argsort(by_rank, kind="stable")  # a target's position in by_rank
+    reach = max(1, n // max(1, len(sorties)))  # targets per sortie
     while not stop(history[-1][1]):
         iteration += 1
+        if rng.random() < RECUT_SHARE:  # a window of sorties along the rows, cut anew
+            tick = time.perf_counter()
+            at = int(place[int(rng.integers(0, n))])
+            span = int(rng.integers(1, WINDOW + 1)) * reach
+            routes = np.unique(current.route[by_rank[max(0, at - span):at + span]])
+            order = routes[np.argsort([float(np.mean(rank[members(current, int(r))]))
+                                       for r in routes], kind="stable")].tolist()
+            kind = int(rng.integers(0, 3))
+            cut = recut(current, order, None if kind == 0 else ranks[kind - 1], sc, lim,
+                        turns, near, ncost)
+            if cut is not None and replace(current, order, cut[1], args[:7]):
+                window = np.asarray([t for c in cut[1] for t in c], dtype=np.int64)
+                local_search(_around(window, near), 10 * len(window), n,
+                             *current.arrays(), *args)
+                recuts += 1
+                if np.count_nonzero(current.rsize == 0) < 2:
+                    current = relinked(current.sorties())
+                cur_value = current.objective(lim.swap)
+                if cur_value < value * (1 - 1e-12):
+                    value, best = cur_value, current
+                    fresh = True
+            spent["recut"] += time.perf_counter() - tick
+            if fresh and iteration % SCHEDULE_EVERY == 0:
+                fresh = False
+                kept = _record(best, mission.m, lim, kept, history, t0)
+            continue
         if iteration % RESPLIT_EVERY == 0:  # the giant tour of the current sorties, cut anew
             tick = time.perf_counter()
-            cut = resplit(current, sc, lim, turns, near, ncost, rank)
-            if cut is not None:
-                trial = relinked(cut)
+            again = resplit(current, sc, lim, turns, near, ncost, rank)
+            if again is not None:
+                trial = relinked(again)
                 local_search(rng.permutation(n).astype(np.int64), 2 * n, n, *trial.arrays(),
                              *args)
                 resplits += 1
@@ -406,12 +500,10 @@ def search(mission: Mission, *, method: str, stop: Stop, seed: int,
                 fresh = True
         if fresh and iteration % SCHEDULE_EVERY == 0:  # by count: same seed, same plan
             fresh = False
-            got = schedule(best, mission.m, lim)
+            tick = time.perf_counter()
+            kept = _record(best, mission.m, lim, kept, history, t0)
             now = time.perf_counter()
             spent["schedule"] += now - tick
-            if got[0] < kept[0] * (1 - 1e-12):
-                kept = got
-                history.append((now - t0, got[0]))
             if now - last_report >= 0.5:
                 last_report = now
                 if progress is not None:
@@ -432,7 +524,18 @@ def search(mission: Mission, *, method: str, stop: Stop, seed: int,
                                           "sorties": sum(len(s) for s in per_drone),
                                           "total_work": value, "start_work": start_value,
                                           "unplaced": unplaced, "resplits": resplits,
+                                          "recuts": recuts,
                                           "seconds": spent})
+
+
+def _record(best: Sortied, m: int, lim: Limits, kept: tuple[float, Any],
+            history: list[tuple[float, float]], t0: float) -> tuple[float, Any]:
+    """The schedule of ``best`` when its makespan beats ``kept``'s (then in the history)."""
+    got = schedule(best, m, lim)
+    if got[0] < kept[0] * (1 - 1e-12):
+        history.append((time.perf_counter() - t0, got[0]))
+        return got
+    return kept
 
 
 def _around(targets: np.ndarray, near: np.ndarray) -> np.ndarray:

@@ -21,9 +21,11 @@ def row_direction(xy: np.ndarray, nearest: np.ndarray) -> np.ndarray:
     return np.array([np.cos(a), np.sin(a)])
 
 
-def strip_order(xy: np.ndarray, nearest: np.ndarray, start: np.ndarray) -> np.ndarray:
+def strip_order(xy: np.ndarray, nearest: np.ndarray, start: np.ndarray,
+                flip: bool = False) -> np.ndarray:
     """Indices of the points ``xy`` (n, 2) strip by strip, boustrophedon, from the strip
-    nearest ``start`` (2,); ``nearest[i]`` is point i's nearest other point."""
+    nearest ``start`` (2,); ``nearest[i]`` is point i's nearest other point. The first
+    strip runs along the row direction, or against it with ``flip``."""
     n = xy.shape[0]
     if n < 2:
         return np.arange(n, dtype=np.int64)
@@ -49,5 +51,5 @@ def strip_order(xy: np.ndarray, nearest: np.ndarray, start: np.ndarray) -> np.nd
         strip += bands
     if abs(float(start @ w_dir) - ws[-1]) < abs(float(start @ w_dir) - ws[0]):
         label = strip - 1 - label  # begin at the strip on the start's side
-    sign = np.where(label % 2 == 0, 1.0, -1.0)
+    sign = np.where(label % 2 == 0, 1.0, -1.0) * (-1.0 if flip else 1.0)
     return np.lexsort((sign * u, label)).astype(np.int64)

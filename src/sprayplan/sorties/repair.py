@@ -112,5 +112,5 @@ def fit_true_times(plan: Plan) -> Plan:
              len(spare))
     info = dict(plan.info)
     info["true_time_cuts"] = len(spare)
-    return Plan(mission, tuple(Route(k, tuple(routes[k])) for k in range(mission.m)),
-                plan.lower_bound, info)
+    return plan.derived(tuple(Route(k, tuple(routes[k])) for k in range(mission.m)),
+                        plan.lower_bound, info)
