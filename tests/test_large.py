@@ -559,3 +559,24 @@ def test_balanced_lowers_the_schedule_and_keeps_every_target(seed):
         w = sum(flown_mean(mis, s) for s in d)
         works.append(w + swap * max(0, len(d) - 1))
     assert max(works) == pytest.approx(span, rel=1e-9)
+
+
+@pytest.mark.parametrize("seed", range(3))
+def test_recut_of_a_window_gains_what_it_says(seed):
+    """A window of sorties re-cut along a key and put back: every target once, the sorties
+    timed as the model flies them, the total lower by the gain ``recut`` reported."""
+    from sprayplan.large.solve import fleet_limits, recut, replace
+
+    mis = field(60, 90 + seed, motion="vehicle", endurance=160.0)
+    sol, args, _ = _solution(mis, 30, seed)
+    before = sol.objective(args.swap)
+    routes = [r for r in range(len(sol.rwork)) if sol.rsize[r]]
+    key = np.asarray(mis.flight_points[1:, 0], dtype=np.float64)
+    got = recut(sol, routes, key, sparse_costs(mis, 0, k=30), fleet_limits(mis), args.turns,
+                args.near, args.ncost)
+    assert got is not None  # random sorties of three: cutting along x gains
+    gain, cut = got
+    assert sorted(t for c in cut for t in c) == list(range(mis.n))
+    assert replace(sol, routes, cut, tuple(args[:7]))
+    _check(mis, sol, args)
+    assert sol.objective(args.swap) == pytest.approx(before - gain, rel=1e-9)
