@@ -94,6 +94,7 @@ def child(job: dict) -> dict:  # type: ignore[type-arg]
         out["solve_s"] = time.perf_counter() - t0
         out["history"] = res.history
         out["iterations"] = res.iterations
+        out["stats"] = {k: v for k, v in res.stats.items() if isinstance(v, (int, float, dict))}
     else:
         t0 = time.perf_counter()
         res = pyvrp_plan(mission, job["time"], job["seed"])
@@ -235,7 +236,20 @@ def report_size(n: int, m: int, seconds: float, seed: int) -> None:
             print(f"{t:10.1f} {min(seen):16.1f} {len(seen) - 1:13d}")
     print(f"final: makespan {full['makespan']:.1f} s, {full['sorties']} sorties, "
           f"gap to the bound {gap(full)}")
+    print_spent(full.get("stats", {}))
     print_parts(full["parts"], m * full["bound"])
+
+
+def print_spent(stats: dict) -> None:  # type: ignore[type-arg]
+    """Where the search's time went (large/solve.py's ``seconds``) and what it kept."""
+    spent = stats.get("seconds")
+    if not spent:
+        return
+    print("search seconds: " + ", ".join(f"{k} {v:.1f}" for k, v in spent.items()))
+    if "start_work" in stats:
+        print(f"total work + swaps: start {stats['start_work']:.1f} s, best "
+              f"{stats['total_work']:.1f} s; kept re-splits {stats.get('resplits', 0)}, "
+              f"window re-cuts {stats.get('recuts', 0)}")
 
 
 def print_parts(parts: dict, scale: float) -> None:  # type: ignore[type-arg]

@@ -1,13 +1,20 @@
 """The sparse sorties search for large fields (no n x n matrix anywhere).
 
-1. Two giant tours: the targets in Hilbert-curve order (local, and O(n log n)), and
-   along the rows (``strips.py``).
+Every cost below is a sortie's working time as the vehicle flies it: the leg costs plus
+each stop's real turn (the mean of the sortie's two directions, ``_kernels/cvrp.py``),
+so sorties fill the battery as flown, not as the matrices' 90 degree turns say.
+
+1. Three giant tours: the targets in Hilbert-curve order (local, and O(n log n)), and
+   along the rows (``strips.py``), the first row flown either way.
 2. Each cut into sorties by the least total work + swaps (``_kernels/split_sparse.py``);
-   the better split is the start.
+   the best split is the start.
 3. Target moves between sorties (relocate, swap, 2-opt*, 2-opt; ``_kernels/cvrp.py``),
-   then, until the stop fires, ruin-and-recreate around a random target (reinserted in
+   then, until the stop fires: ruin-and-recreate around a random target (reinserted in
    random order, or along the rows or by distance to the base, either way) followed by
-   the same local search, kept when the total work + swaps does not grow.
+   the same local search, kept when the total work + swaps does not grow; a window of
+   adjacent sorties along the rows cut anew (``recut``: their targets as they fly or in
+   either strip tour's order, split again); every ``RESPLIT_EVERY`` iterations all
+   sorties joined into one giant tour and split again (``resplit``, never worse).
 4. The sorties assigned to drones by the makespan scheduler (``sorties/schedule.py``),
    then single targets moved from the busiest drone's sorties to other drones' while
    that lowers the makespan (``balance.py``).
@@ -40,7 +47,7 @@ rebuild: Any = cvrp.rebuild
 ruin_recreate: Any = cvrp.ruin_recreate
 RTOL = 1e-9
 K = 16  # neighbours per target
-ACCEPT = 5e-5  # relative worsening of the total accepted at the start (none at the end)
+ACCEPT = 5e-5  # mixed.py: relative worsening of the total accepted at the start (none at the end)
 SCHEDULE_EVERY = 50  # iterations between schedules of an improved solution
 
 
@@ -367,7 +374,7 @@ def schedule(sol: Sortied, m: int, lim: Limits) -> tuple[float, list[list[list[i
 
 
 RESPLIT_EVERY = 200  # iterations between re-splits of the current solution
-RECUT_SHARE = 0.5  # of the iterations: a window of sorties cut anew (else a ruin)
+RECUT_SHARE = 0.25  # of the iterations: a window of sorties cut anew (else a ruin)
 WINDOW = 6  # sorties either side of a random target, at most, in a window
 
 
@@ -488,10 +495,9 @@ def search(mission: Mission, *, method: str, stop: Stop, seed: int,
         v = trial.objective(lim.swap)
         tick = time.perf_counter()
         spent["repair search"] += tick - tock
-        # threshold acceptance: a little worse is kept early on, nothing worse at the end
-        f = stop.fraction()
-        slack = ACCEPT * (1.0 - (0.0 if f is None else min(1.0, f)))
-        if v <= cur_value * (1 + slack + 1e-12):
+        # kept when not worse: with many full sorties the moves gain a second or so, and
+        # any slack on the total lets the current solution drift above the best for good
+        if v <= cur_value * (1 + 1e-12):
             if np.count_nonzero(trial.rsize == 0) < 2:  # keep empty sorties for the ruin
                 trial = relinked(trial.sorties())
             current, cur_value = trial, v
