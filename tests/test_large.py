@@ -580,3 +580,21 @@ def test_recut_of_a_window_gains_what_it_says(seed):
     assert replace(sol, routes, cut, tuple(args[:7]))
     _check(mis, sol, args)
     assert sol.objective(args.swap) == pytest.approx(before - gain, rel=1e-9)
+
+
+def test_flown_schedule_evens_the_drones_on_their_flown_times():
+    from sprayplan.large.solve import flown_schedule
+    from sprayplan.plan import Plan
+    from sprayplan.validate import validate
+
+    mis = field(40, 11, motion="vehicle", m=3, endurance=160.0)
+    order = np.random.default_rng(2).permutation(mis.n).tolist()
+    sorties = [order[i:i + 2] for i in range(0, mis.n, 2)]
+    plan = Plan.from_sorties(mis, [sorties[:12], sorties[12:16], sorties[16:]])  # uneven
+    got = validate(flown_schedule(plan, mis.drones[0].swap_time))
+    assert sorted(s for r in got.routes for s in r.sorties) == \
+        sorted(tuple(s) for s in sorties)
+    assert got.metrics.makespan < plan.metrics.makespan
+    swap = mis.drones[0].swap_time
+    dur = [sum(plan.sortie_time(0, s)) for s in sorties]
+    assert got.metrics.makespan == pytest.approx(max(loads(dur, assign(dur, 3, swap), swap)))

@@ -33,7 +33,7 @@ from .._kernels import cvrp
 from .._kernels.split_sparse import split_turned, tour_turns
 from ..errors import InfeasibleError
 from ..mission import Mission
-from ..plan import Plan
+from ..plan import Plan, Route
 from ..solvers.base import Progress, ProgressEvent, Result, Stop
 from ..sorties.repair import fit_true_times
 from ..sorties.schedule import assign, loads
@@ -523,7 +523,8 @@ def search(mission: Mission, *, method: str, stop: Stop, seed: int,
         history.append((time.perf_counter() - t0, got[0]))
     per_drone = kept[1]
     # flown in the quicker direction, each sortie within its battery by the real turns
-    plan = fit_true_times(Plan.from_sorties(mission, per_drone).oriented())
+    plan = flown_schedule(fit_true_times(Plan.from_sorties(mission, per_drone).oriented()),
+                          lim.swap)
     spent["finish"] = time.perf_counter() - tick
     return Result(plan=plan, method=method, seed=seed, runtime=0.0, iterations=iteration,
                   history=history, stats={"phase": "large-field sorties",
@@ -532,6 +533,22 @@ def search(mission: Mission, *, method: str, stop: Stop, seed: int,
                                           "unplaced": unplaced, "resplits": resplits,
                                           "recuts": recuts,
                                           "seconds": spent})
+
+
+def flown_schedule(plan: Plan, swap: float) -> Plan:
+    """``plan`` with its sorties assigned to the drones again (``schedule.assign``) on the
+    times they are flown (the search scheduled them on the mean of their two directions);
+    the plan itself when that is not shorter. One drone type: any drone flies a sortie
+    in the same time."""
+    sorties = [s for r in plan.routes for s in r.sorties]
+    if len(sorties) <= plan.mission.m:
+        return plan
+    dur = [sum(plan.sortie_time(0, s)) for s in sorties]
+    groups = assign(dur, plan.mission.m, swap)
+    if not max(loads(dur, groups, swap)) < plan.metrics.makespan * (1 - 1e-12):
+        return plan
+    routes = tuple(Route(k, tuple(sorties[i] for i in g)) for k, g in enumerate(groups))
+    return plan.derived(routes, plan.lower_bound, plan.info)
 
 
 def _record(best: Sortied, m: int, lim: Limits, kept: tuple[float, Any],
