@@ -598,3 +598,22 @@ def test_flown_schedule_evens_the_drones_on_their_flown_times():
     swap = mis.drones[0].swap_time
     dur = [sum(plan.sortie_time(0, s)) for s in sorties]
     assert got.metrics.makespan == pytest.approx(max(loads(dur, assign(dur, 3, swap), swap)))
+
+
+def test_sparse_path_plans_stacked_targets_validly(monkeypatch):
+    """Targets at one ground position (their legs vertical: the kernels charge those stops
+    the mean turn, the flown times may differ): the plan still validates."""
+    import sprayplan.mission as mission_mod
+    from sprayplan import solve
+    from sprayplan.solvers import MaxIterations
+
+    monkeypatch.setattr(large, "LARGE_N", 30)
+    monkeypatch.setattr(mission_mod, "DENSE_MAX", 30)
+    rng = np.random.default_rng(5)
+    xy = np.repeat(rng.uniform(-40, 40, (20, 2)), 3, axis=0)  # three crowns a stem
+    pts = np.column_stack([xy, np.tile([1.0, 2.5, 4.0], 20)])
+    d = Drone(speed=4.0, endurance=150.0, tank=3.0, swap_time=7.0, motion="vehicle")
+    mis = Mission.build([0, 0, 0], pts, drones=[d] * 3, spray_time=rng.uniform(0, 3, 60),
+                        dose=rng.uniform(0.2, 0.8, 60))
+    plan = solve(mis, "memetic", stop=MaxIterations(60), seed=1).plan
+    assert sorted(t for r in plan.routes for s in r.sorties for t in s) == list(range(60))
