@@ -37,6 +37,7 @@ from ..plan import Plan, Route
 from ..solvers.base import Progress, ProgressEvent, Result, Stop
 from ..sorties.repair import fit_true_times
 from ..sorties.schedule import assign, loads
+from ..stop import seconds_left
 from .balance import balanced
 from .costs import SparseCosts, sparse_costs
 from .strips import row_direction, strip_order
@@ -375,6 +376,7 @@ def schedule(sol: Sortied, m: int, lim: Limits) -> tuple[float, list[list[list[i
 
 RESPLIT_EVERY = 200  # iterations between re-splits of the current solution
 RECUT_SHARE = 0.25  # of the iterations: a window of sorties cut anew (else a ruin)
+FINISH_PER_TARGET = 1.5e-4  # s the steps after the search take per target (orchard benchmark)
 WINDOW = 6  # sorties either side of a random target, at most, in a window
 
 
@@ -437,6 +439,9 @@ def search(mission: Mission, *, method: str, stop: Stop, seed: int,
     place = np.argsort(by_rank, kind="stable")  # a target's position in by_rank
     reach = max(1, n // max(1, len(sorties)))  # targets per sortie
     while not stop(history[-1][1]):
+        left = seconds_left(stop)
+        if left is not None and left <= FINISH_PER_TARGET * n:  # keep time for step 4
+            break
         iteration += 1
         if rng.random() < RECUT_SHARE:  # a window of sorties along the rows, cut anew
             tick = time.perf_counter()
