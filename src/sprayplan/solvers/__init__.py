@@ -201,9 +201,13 @@ def solve(
     iteration-bounded stop gives the same plan; a wall-clock limit can cut the search at
     different points on different machines.
     """
+    from ..warmup import warm_up as warm_up_all
+
     mod = _module(method)
-    t_start = time.perf_counter()
-    mission.check_feasible()
+    # compile first (once per process), so that the limit counts only this mission's work
+    warm_up_all(mod.NAME, heights=mission.heights is not None)
+    t0 = time.perf_counter()
+    mission.check_feasible()  # it builds the leg times
     if not (mod.SORTIES == "search" and (large_field(mission) or large_mixed(mission))):
         from ..large.memory import check_dense
 
@@ -212,11 +216,6 @@ def solve(
         params = mod.Params()
     elif not isinstance(params, mod.Params):
         raise TypeError(f"params for {method!r} must be {mod.Params.__name__}")
-    t_warm = time.perf_counter()
-    warm_up(method)
-    # the clock counts from the call (the feasibility check builds the leg times), less
-    # the one-off warm-up
-    t0 = t_start + time.perf_counter() - t_warm
     # the time limit bounds the whole call: the bound gets a share of it (its ascents stop
     # early on large fields), the search what is left less the time to check the plan
     bound = lower_bound(mission, None if time_limit is None else t0 + BOUND_SHARE * time_limit)
