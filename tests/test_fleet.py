@@ -406,3 +406,16 @@ def test_fleet_capacity_bound_by_hand():
     tanked = Mission.build([0, 0, 0], [[1, 0, 0]], drones=[Drone(speed=1.0, tank=2.0,
                                                                  swap_time=10.0)], dose=10.0)
     assert fleet_capacity_bound(tanked, 1.0) == pytest.approx(5 * 2 + 4 * 10, rel=1e-9)
+
+
+@settings(max_examples=30, deadline=None)
+@given(st.integers(1, 40), st.integers(0, 2**31 - 1), st.booleans())
+def test_travel_matrix_is_travel_time_of_every_pair_bit_for_bit(n, seed, vertical):
+    rng = np.random.default_rng(seed)
+    d = Drone(speed=float(rng.uniform(1, 8)),
+              climb_speed=float(rng.uniform(0.2, 3)) if vertical else None,
+              descent_speed=float(rng.uniform(0.2, 3)) if vertical else None)
+    p = rng.uniform(-1e4, 1e4, size=(n, 3)) * rng.choice([1e-3, 1.0, 7.3], size=(n, 1))
+    full = d.travel_matrix(p)
+    assert full.shape == (n, n)
+    assert np.array_equal(full, d.travel_time(p[:, None, :], p[None, :, :]))

@@ -41,6 +41,7 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
+from scipy.spatial.distance import cdist
 
 from .errors import InputError
 from .motion import PARAM_NAMES, VehicleParams, read_vehicle_params
@@ -185,6 +186,17 @@ class Drone:
             return np.sqrt(np.sum(diff * diff, axis=-1)) / self.speed
         h = np.sqrt(diff[..., 0] ** 2 + diff[..., 1] ** 2)
         return h / self.speed + self.vertical_time(diff[..., 2])
+
+    def travel_matrix(self, points: np.ndarray) -> np.ndarray:
+        """``travel_time`` from every one of ``points`` (N, 3) to every other, shape (N, N):
+        equal to ``travel_time(points[:, None], points[None])`` bit for bit, without its
+        (N, N, 3) temporaries (scipy's ``cdist`` sums the squares in the same order)."""
+        p = np.ascontiguousarray(points, dtype=np.float64)
+        if not self.vertical_model:
+            out: np.ndarray = cdist(p, p) / self.speed
+            return out
+        h = cdist(p[:, :2], p[:, :2])
+        return h / self.speed + self.vertical_time(p[None, :, 2] - p[:, None, 2])
 
     def path_time(self, horizontal: np.ndarray, climb: np.ndarray, descent: np.ndarray) -> np.ndarray:
         """Seconds to fly a leg made of a vertical climb, a level part and a vertical descent

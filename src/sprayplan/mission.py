@@ -285,7 +285,7 @@ class Mission:
         if legs is None:
             p = self.points
             if i is None and j is None:
-                return d.travel_time(p[:, None, :], p[None, :, :])
+                return d.travel_matrix(p)
             a, b = np.broadcast_arrays(np.asarray(i, dtype=np.int64), np.asarray(j, dtype=np.int64))
             return d.travel_time(p[a], p[b])
         horizontal, climb, descent, _ = legs.legs(
@@ -496,9 +496,12 @@ class Mission:
             t = self.time_matrix(drone)
             if d.vertical_model or d.flies_vehicle:
                 t = 0.5 * (t + t.T)
-            c = t + 0.5 * (tau[:, None] + tau[None, :])
+            c = np.add.outer(tau, tau)  # t + (tau_i + tau_j) / 2, in place (no n x n temporaries)
+            c *= 0.5
+            c += t
             np.fill_diagonal(c, 0.0)
-            return _readonly(c)
+            c.setflags(write=False)
+            return c
 
         return self._cached(("cost", d.motion_key), make)
 
