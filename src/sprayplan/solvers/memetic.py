@@ -99,17 +99,19 @@ class Params(FromFile):
         ruin-and-recreate steps on the best, as the large fields' ILS), the others children.
     kick_steps: steps per batch of kicks.
     child_every: on fields of at least ``ils_from`` targets, one iteration in this many
-        makes a child; the others are ILS batches (or the TSP phase).
+        makes a child; the others are ILS batches (or the TSP phase). None: no children
+        there (a child's local search on the whole field costs more than the ILS batches
+        and TSP phases that the same time buys find).
     near_from: on fields of at least this many targets, the local searches from changed
         targets (after a kick, an or-3opt pass or the TSP phase) stay near the change: a
         drop of the makespan does not re-scan the whole longest route (None: it always does).
-    route_tsp: on fields of at least ``ils_from`` targets, one batch in ``route_tsp_every``
-        of the ILS is instead an iterated TSP search (``_kernels/route_tsp.py``) on every
+    route_tsp: on fields of at least ``ils_from`` targets, one iteration in
+        ``route_tsp_every`` (the second, then every ``route_tsp_every``-th) is an iterated TSP search (``_kernels/route_tsp.py``) on every
         route of at least ``route_tsp_from`` targets of the best solution, the local search
         from the changed links (which moves targets off the longest route), and again while
         the makespan drops (else the search is as without it).
     route_tsp_from: shortest route given the TSP search.
-    route_tsp_every: one ILS batch in this many is the TSP phase.
+    route_tsp_every: one iteration in this many is the TSP phase.
     route_tsp_kicks: kicks per node of a route per TSP search.
     route_tsp_window: longest segment a kick moves.
     route_tsp_near: candidate-list length of the TSP search.
@@ -133,11 +135,11 @@ class Params(FromFile):
     kick_after: int | None = 0
     kick_every: int = 4
     kick_steps: int = 20
-    child_every: int = 4
+    child_every: int | None = None
     near_from: int | None = 400
     route_tsp: bool = True
     route_tsp_from: int = 100
-    route_tsp_every: int = 2
+    route_tsp_every: int = 4
     route_tsp_kicks: int = 10
     route_tsp_window: int = 30
     route_tsp_near: int = 10
@@ -147,11 +149,13 @@ class Params(FromFile):
             raise ValueError("memetic: default_patience must be >= 1")
         if self.near_from is not None and self.near_from < 1:
             raise ValueError("memetic: near_from must be >= 1 or None")
+        if self.child_every is not None and self.child_every < 1:
+            raise ValueError("memetic: child_every must be >= 1 or None")
         if self.kick_after is not None and self.kick_after < 0:
             raise ValueError("memetic: kick_after must be >= 0 or None")
         for name in ("population", "generation", "neighbours", "restart_after", "max_moves",
                      "or_opt_len", "kick_every", "kick_steps", "route_tsp_from", "route_tsp_every",
-                     "route_tsp_kicks", "route_tsp_window", "route_tsp_near", "child_every"):
+                     "route_tsp_kicks", "route_tsp_window", "route_tsp_near"):
             if int(getattr(self, name)) < 1:
                 raise ValueError(f"memetic: {name} must be >= 1")
         if not 0 <= self.elite <= self.population:
@@ -625,10 +629,12 @@ def run(mission: Mission, *, params: Params, stop: Stop | None, seed: int,
         since_best += 1
         large = mission.n >= params.ils_from
         kicks = params.kick_after is not None and since_best >= params.kick_after
-        tsp_due = large and params.route_tsp and iteration % (2 * params.route_tsp_every) == 2
+        tsp_due = large and params.route_tsp and (iteration - 2) % params.route_tsp_every == 0
+        every = params.child_every
+        child = every is not None and iteration % every == 1 % every
         if best is not None and tsp_due:
             offer(search.tsp_phase(best))
-        elif best is not None and ((large and iteration % params.child_every != 1)
+        elif best is not None and ((large and not child)
                                  or (not large and kicks and iteration % params.kick_every == 0)):
             # large fields every other step, smaller ones every kick_every-th (once kicks
             # are due): ruin-and-recreate steps on the best, which keep what improves it
