@@ -20,9 +20,11 @@ from the changed links; a step that keeps the makespan is kept even with a longe
 (a walk along the plateau of equal makespans, which min-max objectives have), and
 whatever beats the best joins the population.
 
-On large fields (``ils_from`` targets or more) three in four iterations are such batches
-(``child_every``), their local searches stay near the change (``near_from``:
-``local_search_near``), and every other batch is a TSP phase instead: each route of at
+On large fields (``ils_from`` targets or more) the iterations are such batches, without
+children (``child_every``: a child's search of the whole field costs more than it finds),
+with ruins of one or four times the size (``ils_scales``: each batch takes the scale that
+gained most per removed target lately), their local searches stay near the change
+(``near_from``: ``local_search_near``), and one iteration in four is a TSP phase instead: each route of at
 least ``route_tsp_from`` targets is improved as a TSP of its own (``_kernels/route_tsp.py``:
 2-opt and or-opt on its k nearest neighbours, with segment-exchange kicks), then the local
 search from the changed links moves targets between the routes, while the makespan drops.
@@ -88,6 +90,11 @@ class Params(FromFile):
         iterated local search on the best solution (a child costs a long local search there).
     ils_steps: ruin-and-recreate steps per batch.
     ils_ruin: range of how many targets near a random one each step removes and reinserts.
+    ils_scales: on fields of at least ``ils_from`` targets, each ILS batch multiplies
+        ``ils_ruin`` by one of these: mostly the one whose batches gained the most makespan
+        per removed target lately (a moving average), one batch in ten one at random;
+        a batch with scale s makes ``ils_steps // s`` steps (on u2152, 10 routes gained
+        most from 4, 3 routes from 1).
     or_opt: after each local search, move segments of up to ``or_opt_len`` targets within
         their route (or-3opt, either orientation), then search again while it helps.
     or_opt_len: longest segment of those moves.
@@ -106,10 +113,11 @@ class Params(FromFile):
         targets (after a kick, an or-3opt pass or the TSP phase) stay near the change: a
         drop of the makespan does not re-scan the whole longest route (None: it always does).
     route_tsp: on fields of at least ``ils_from`` targets, one iteration in
-        ``route_tsp_every`` (the second, then every ``route_tsp_every``-th) is an iterated TSP search (``_kernels/route_tsp.py``) on every
-        route of at least ``route_tsp_from`` targets of the best solution, the local search
-        from the changed links (which moves targets off the longest route), and again while
-        the makespan drops (else the search is as without it).
+        ``route_tsp_every`` (the second, then every ``route_tsp_every``-th) is an iterated
+        TSP search (``_kernels/route_tsp.py``) on every route of at least
+        ``route_tsp_from`` targets of the best solution, the local search from the
+        changed links (which moves targets off the longest route), and again while the
+        makespan drops (else the search is as without it).
     route_tsp_from: shortest route given the TSP search.
     route_tsp_every: one iteration in this many is the TSP phase.
     route_tsp_kicks: kicks per node of a route per TSP search.
@@ -129,6 +137,7 @@ class Params(FromFile):
     ils_from: int = 400
     ils_steps: int = 40
     ils_ruin: tuple[int, int] = (15, 40)
+    ils_scales: tuple[int, int] = (1, 4)
     or_opt: bool = True
     walk: bool = True
     or_opt_len: int = 100
@@ -164,6 +173,8 @@ class Params(FromFile):
             raise ValueError("memetic: close must be >= 1")
         if not 1 <= self.ils_ruin[0] <= self.ils_ruin[1]:
             raise ValueError("memetic: ils_ruin must be (low, high) with 1 <= low <= high")
+        if min(self.ils_scales) < 1:
+            raise ValueError("memetic: ils_scales must be two integers >= 1")
         if self.ils_steps < 1:
             raise ValueError("memetic: ils_steps must be >= 1")
         if not self.default_time > 0:
@@ -254,6 +265,9 @@ class _Search:
         self.walk: tuple[np.ndarray, ...] | None = None  # where the ILS walk stands
         near = params.near_from is not None and self.n >= params.near_from
         self._ls_from = local_search_near if near else local_search_active
+        self.scale = 1  # multiplies ils_ruin
+        self.removed = 0  # targets removed by the ILS steps so far
+        self.rates: list[float | None] = [None] * len(params.ils_scales)
 
     def halt(self) -> bool:
         """True once the budget is spent (asked inside long local searches)."""
@@ -441,7 +455,8 @@ class _Search:
         arr = tuple(a.copy() for a in cur)
         routes, lens, pre, rcost, route_of, pos = arr
         lo, hi = self.params.ils_ruin
-        k = min(int(self.rng.integers(lo, hi + 1)), max(1, self.n // 5))
+        k = min(int(self.rng.integers(lo * self.scale, hi * self.scale + 1)), max(1, self.n // 5))
+        self.removed += k
         longest = int(np.argmax(rcost))
         if self.rng.random() < 0.5 and lens[longest] > 0:
             seed = int(routes[longest, 1 + self.rng.integers(0, lens[longest])])
@@ -525,6 +540,27 @@ class _Search:
         if found is None:
             return None
         return self._from_arrays(found[0], found[1], found[3])
+
+    def ils_scaled(self, best: Individual, steps: int) -> Individual | None:
+        """``ils`` with the ruin scaled by one of ``ils_scales`` (see Params), whose moving
+        average of makespan gained per removed target this batch then updates."""
+        rates = self.rates
+        untried = [a for a, r in enumerate(rates) if r is None]
+        if untried:
+            arm = untried[-1]  # the largest ruin first
+        elif self.rng.random() < 0.1:
+            arm = int(self.rng.integers(0, len(rates)))
+        else:
+            arm = int(np.argmax([float(r or 0.0) for r in rates]))
+        self.scale = self.params.ils_scales[arm]
+        removed = self.removed
+        found = self.ils(best, max(1, steps // self.scale))  # batches of about equal work
+        self.scale = 1
+        gain = 0.0 if found is None else max(0.0, 1.0 - found.makespan / best.makespan)
+        rate = gain / max(1, self.removed - removed)
+        old = rates[arm]
+        rates[arm] = rate if old is None else 0.7 * old + 0.3 * rate
+        return found
 
     # iterated TSP search on the long routes of the best solution --------------------
     def _tsp_routes(self, arr: tuple[np.ndarray, ...]) -> bool:
@@ -638,7 +674,8 @@ def run(mission: Mission, *, params: Params, stop: Stop | None, seed: int,
                                  or (not large and kicks and iteration % params.kick_every == 0)):
             # large fields every other step, smaller ones every kick_every-th (once kicks
             # are due): ruin-and-recreate steps on the best, which keep what improves it
-            offer(search.ils(best, params.ils_steps if large else params.kick_steps))
+            offer(search.ils_scaled(best, params.ils_steps) if large
+                  else search.ils(best, params.kick_steps))
         elif init_left > 0 or len(pop) < 2:
             init_left -= 1
             offer(search.educate(search.random_giant()))
