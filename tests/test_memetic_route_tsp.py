@@ -71,3 +71,37 @@ def test_local_search_near_the_change_matches_its_twin(n, m, seed, limited):
     assert _sound_routes(cost, arrays, m, n, limit) == want
     rcost = arrays[3]
     assert (rcost.max(), rcost.sum()) <= (before.max() + 1e-9, before.sum() + 1e-9)
+
+
+def test_scaled_ruins_return_only_better_solutions_and_learn_their_rates():
+    mission = demo_mission(n=120, drones=3, spray_time=1)
+    params = Params(ils_from=1, ils_steps=8, ils_ruin=(3, 6), ils_scales=(1, 3), near_from=1)
+    search = _Search(mission, params, np.random.default_rng(2))
+    best = search.educate(search.random_giant())
+    assert best is not None
+    removed = []
+    for _ in range(4):
+        before = search.removed
+        found = search.ils_scaled(best, params.ils_steps)
+        removed.append(search.removed - before)
+        if found is not None:
+            assert found.key < best.key
+            assert sorted(np.concatenate(found.routes).tolist()) == list(range(1, mission.n + 1))
+            best = found
+        assert search.scale == 1  # restored for the kicks of smaller fields
+    # both scales tried first (the larger one first), each batch about equal work:
+    # 8 steps of 3..6 targets, or 8 // 3 = 2 steps of 9..18
+    assert 9 <= removed[0] <= 2 * 18 and 8 * 3 <= removed[1] <= 8 * 6
+    assert all(r is not None and r >= 0.0 for r in search.rates)
+
+
+def test_large_field_schedule_is_repeatable_without_children():
+    mission = demo_mission(n=90, drones=3, spray_time=2)
+    params = Params(ils_from=1, ils_steps=3, ils_ruin=(3, 8), route_tsp_from=10, near_from=1)
+    runs = [solve(mission, "memetic", stop=MaxIterations(9), seed=1, params=params)
+            for _ in range(2)]
+    assert runs[0].plan.routes == runs[1].plan.routes
+    validate(runs[0].plan)
+    with_children = Params(ils_from=1, ils_steps=3, ils_ruin=(3, 8), route_tsp_from=10,
+                           near_from=1, child_every=3)
+    validate(solve(mission, "memetic", stop=MaxIterations(9), seed=1, params=with_children).plan)
