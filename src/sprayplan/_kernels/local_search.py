@@ -97,7 +97,8 @@ def _apply(cost, routes, lens, pre, rcost, route_of, pos, pc, cnt0, cnt1, ra, rb
 @njit(cache=True)
 def improves(rcost: np.ndarray, cur: float, ra: int, rb: int, na: float, nb: float,
              limit: float) -> bool:
-    """Whether new costs na (route ra) and nb (route rb, or -1) improve (makespan, total)."""
+    """Whether new costs na (route ra) and nb (route rb, or -1) improve (makespan, total);
+    ``cur`` is the makespan, ``rcost.max()``."""
     if na > limit or nb > limit:
         return False
     eps = 1e-10 * cur
@@ -107,6 +108,9 @@ def improves(rcost: np.ndarray, cur: float, ra: int, rb: int, na: float, nb: flo
     old = rcost[ra] + (rcost[rb] if rb >= 0 else 0.0)
     if na + nb < old - eps:
         return True
+    # the makespan can only drop below cur if ra or rb holds it (cur is rcost.max())
+    if nm >= cur - eps or (rcost[ra] < cur and (rb < 0 or rcost[rb] < cur)):
+        return False
     other = 0.0
     for r in range(rcost.shape[0]):
         if r != ra and r != rb and rcost[r] > other:
@@ -129,6 +133,39 @@ def _best_rev(cost, routes, pre, pc, s, cnt, p) -> float:
         return c1
     pc[s, p, 3] = 0
     return c0
+
+
+@njit(cache=True)
+def _segment_in(cost, routes, pre, r, x, y, t, f, l) -> float:
+    """Cost change of route r when its targets between positions x and y (exclusive) give
+    way to the segment of route t from position f to l (l < f: empty; either orientation,
+    the better one; its inner cost counted as ``pieces_cost`` does)."""
+    left = routes[r, x]
+    right = routes[r, y]
+    out = pre[r, x] - pre[r, y]
+    if l < f:
+        return out + cost[left, right]
+    first = routes[t, f]
+    last = routes[t, l]
+    fwd = cost[left, first] + cost[last, right]
+    rev = cost[left, last] + cost[first, right]
+    return out + pre[t, l] - pre[t, f] + (fwd if fwd < rev else rev)
+
+
+@njit(cache=True)
+def _exchange_may_improve(cost, routes, pre, rcost, cur, h, a, b, s1, e1, s2, e2, a_top,
+                          b_top) -> bool:
+    """False only when the exchange of A[s1..e1] and B[s2..e2] cannot pass ``improves``
+    in any orientation: neither does the total drop nor can the makespan (which needs
+    every route of the two that holds it to get shorter). A cheap necessary test, with
+    ``h`` of room for rounding, so that it never drops a move the full test would take."""
+    da = _segment_in(cost, routes, pre, a, s1 - 1, e1 + 1, b, s2, e2)
+    db = _segment_in(cost, routes, pre, b, s2 - 1, e2 + 1, a, s1, e1)
+    if da + db < -h:
+        return True
+    if not (a_top or b_top):
+        return False
+    return (not a_top or da < -h) and (not b_top or db < -h)
 
 
 @njit(cache=True)
@@ -162,6 +199,9 @@ def _try_inter(cost, routes, lens, pre, rcost, route_of, pos, limit, cur, u, v, 
             _apply(cost, routes, lens, pre, rcost, route_of, pos, pc, 2, 2, a, b, buf)
             return True
     # segment exchanges: S1 of A at u (k1 targets), S2 of B next to v (k2 targets)
+    h = 5e-11 * cur  # half the tie tolerance of ``improves``: room for rounding
+    a_top = rcost[a] >= cur
+    b_top = rcost[b] >= cur
     for side in range(2):
         for k1 in range(1, 4):
             if side == 0:
@@ -188,6 +228,9 @@ def _try_inter(cost, routes, lens, pre, rcost, route_of, pos, limit, cur, u, v, 
                     _set(pc, 1, 0, b, 0, s2 - 1, 0)
                     _set(pc, 1, 1, a, s1, e1, 0)
                     _set(pc, 1, 2, b, pv, lb + 1, 0)
+                if not _exchange_may_improve(cost, routes, pre, rcost, cur, h, a, b, s1, e1, s2,
+                                             e2, a_top, b_top):
+                    continue
                 _set(pc, 0, 0, a, 0, s1 - 1, 0)
                 _set(pc, 0, 1, b, s2, e2, 0)
                 _set(pc, 0, 2, a, e1 + 1, la + 1, 0)
@@ -225,6 +268,29 @@ def _try_empty(cost, routes, lens, pre, rcost, route_of, pos, limit, cur, u, e, 
 
 
 @njit(cache=True)
+def _two_opt_delta(cost, routes, pre, a, i, j) -> float:
+    """Cost change of route a when the targets at positions i + 1..j are reversed."""
+    return (cost[routes[a, i], routes[a, j]] + cost[routes[a, i + 1], routes[a, j + 1]]
+            - (pre[a, i + 1] - pre[a, i]) - (pre[a, j + 1] - pre[a, j]))
+
+
+@njit(cache=True)
+def _or_delta(cost, routes, pre, a, s, e, q) -> float:
+    """Cost change of route a when its targets s..e move between positions q and q + 1
+    (q < s - 1 or q > e), in the better orientation."""
+    p = routes[a, s - 1]
+    nx = routes[a, e + 1]
+    x = routes[a, q]
+    y = routes[a, q + 1]
+    first = routes[a, s]
+    last = routes[a, e]
+    fwd = cost[x, first] + cost[last, y]
+    rev = cost[x, last] + cost[first, y]
+    return (cost[p, nx] + (fwd if fwd < rev else rev) - (pre[a, s] - pre[a, s - 1])
+            - (pre[a, e + 1] - pre[a, e]) - (pre[a, q + 1] - pre[a, q]))
+
+
+@njit(cache=True)
 def _try_intra(cost, routes, lens, pre, rcost, route_of, pos, limit, cur, u, v, pc, buf) -> bool:
     a = route_of[u]
     pu = pos[u]
@@ -232,22 +298,21 @@ def _try_intra(cost, routes, lens, pre, rcost, route_of, pos, limit, cur, u, v, 
     la = lens[a]
     i = min(pu, pv)
     j = max(pu, pv)
+    # a move within one route passes ``improves`` only if the route gets shorter (by more
+    # than the tie tolerance): moves whose direct change is not below -h are not costed
+    h = 5e-11 * cur
     # 2-opt: reverse (i, j] or [i, j), making a_i and a_j adjacent
     if j > i + 1:
-        _set(pc, 0, 0, a, 0, i, 0)
-        _set(pc, 0, 1, a, i + 1, j, 1)
-        _set(pc, 0, 2, a, j + 1, la + 1, 0)
-        na = pieces_cost(cost, routes, pre, pc, 0, 3)
-        if improves(rcost, cur, a, -1, na, 0.0, limit):
-            _apply(cost, routes, lens, pre, rcost, route_of, pos, pc, 3, 0, a, -1, buf)
-            return True
-        _set(pc, 0, 0, a, 0, i - 1, 0)
-        _set(pc, 0, 1, a, i, j - 1, 1)
-        _set(pc, 0, 2, a, j, la + 1, 0)
-        na = pieces_cost(cost, routes, pre, pc, 0, 3)
-        if improves(rcost, cur, a, -1, na, 0.0, limit):
-            _apply(cost, routes, lens, pre, rcost, route_of, pos, pc, 3, 0, a, -1, buf)
-            return True
+        for t in range(2):  # reverse (i, j] (t = 0) or [i, j)
+            if _two_opt_delta(cost, routes, pre, a, i - t, j - t) >= -h:
+                continue
+            _set(pc, 0, 0, a, 0, i - t, 0)
+            _set(pc, 0, 1, a, i + 1 - t, j - t, 1)
+            _set(pc, 0, 2, a, j + 1 - t, la + 1, 0)
+            na = pieces_cost(cost, routes, pre, pc, 0, 3)
+            if improves(rcost, cur, a, -1, na, 0.0, limit):
+                _apply(cost, routes, lens, pre, rcost, route_of, pos, pc, 3, 0, a, -1, buf)
+                return True
     # or-opt: a segment of k targets starting (side 0) or ending (side 1) at u, next to v
     for side in range(2):
         for k in range(1, 4):
@@ -278,6 +343,8 @@ def _try_intra(cost, routes, lens, pre, rcost, route_of, pos, limit, cur, u, v, 
                     _set(pc, 0, 3, a, q + 1, la + 1, 0)
                     seg = 2
                 else:
+                    continue
+                if _or_delta(cost, routes, pre, a, s, e, q) >= -h:
                     continue
                 na = _best_rev(cost, routes, pre, pc, 0, 4, seg)
                 if improves(rcost, cur, a, -1, na, 0.0, limit):
