@@ -136,20 +136,20 @@ def _best_rev(cost, routes, pre, pc, s, cnt, p) -> float:
 
 
 @njit(cache=True)
-def _segment_in(cost, routes, pre, r, x, y, t, f, l) -> float:
+def _segment_in(cost, routes, pre, r, x, y, t, f, g) -> float:
     """Cost change of route r when its targets between positions x and y (exclusive) give
-    way to the segment of route t from position f to l (l < f: empty; either orientation,
+    way to the segment of route t from position f to g (g < f: empty; either orientation,
     the better one; its inner cost counted as ``pieces_cost`` does)."""
     left = routes[r, x]
     right = routes[r, y]
     out = pre[r, x] - pre[r, y]
-    if l < f:
+    if g < f:
         return out + cost[left, right]
     first = routes[t, f]
-    last = routes[t, l]
+    last = routes[t, g]
     fwd = cost[left, first] + cost[last, right]
     rev = cost[left, last] + cost[first, right]
-    return out + pre[t, l] - pre[t, f] + (fwd if fwd < rev else rev)
+    return out + pre[t, g] - pre[t, f] + (fwd if fwd < rev else rev)
 
 
 @njit(cache=True)
@@ -365,12 +365,29 @@ def _mark_changed(routes, lens, r, succ, pred, active) -> None:
 
 
 @njit(cache=True)
-def _mark_longest(routes, lens, rcost, active) -> None:
-    """Activate every target of the longest route (first of ties): its moves depend on the
-    other routes' costs, not only on its own neighbourhood."""
-    r = np.argmax(rcost)
-    for i in range(1, lens[r] + 1):
-        active[routes[r, i]] = True
+def unique_top(rcost: np.ndarray, cur: float) -> int:
+    """The route that alone holds the makespan ``cur`` (every other one shorter by more
+    than the tie tolerance of ``improves``), else -1."""
+    eps = 1e-10 * cur
+    top = -1
+    for r in range(rcost.shape[0]):
+        if rcost[r] >= cur - eps:
+            if top >= 0:
+                return -1
+            top = r
+    return top
+
+
+@njit(cache=True)
+def _mark_new_top(routes, lens, rcost, cur, top, active) -> int:
+    """Activate every target of the longest route when it has just become the only one to
+    hold the makespan (``top`` was the last one): only then can moves that shorten it at
+    the cost of a longer total pass ``improves`` where they did not. Returns the new top."""
+    r = unique_top(rcost, cur)
+    if r >= 0 and r != top:
+        for i in range(1, lens[r] + 1):
+            active[routes[r, i]] = True
+    return r
 
 
 @njit(cache=True)
@@ -382,7 +399,8 @@ def local_search(cost: np.ndarray, neigh: np.ndarray, routes: np.ndarray, lens: 
     ``order`` is the sequence in which targets u are scanned in every pass; ``neigh[u]``
     lists u's candidate partners v. After a pass with improvements, the next pass scans
     only the targets whose predecessor or successor changed since their last scan (don't-
-    look bits), plus the longest route's; the search ends only after a full pass without
+    look bits), plus the longest route's whenever a move leaves a new route alone at the
+    top (see ``_mark_new_top``); the search ends only after a full pass without
     improvement, so the result is a true local optimum.
     """
     active = np.zeros(cost.shape[0], dtype=np.bool_)
@@ -407,9 +425,9 @@ def local_search_near(cost: np.ndarray, neigh: np.ndarray, routes: np.ndarray,
                       lens: np.ndarray, pre: np.ndarray, rcost: np.ndarray,
                       route_of: np.ndarray, pos: np.ndarray, order: np.ndarray, limit: float,
                       max_moves: int, active: np.ndarray) -> int:
-    """Like ``local_search_active``, but a drop of the makespan does not activate the
-    whole longest route: the scan stays near the change (on long routes, re-scanning the
-    longest route after every drop costs far more than the moves it finds)."""
+    """Like ``local_search_active``, but a new longest route is not activated as a whole:
+    the scan stays near the change (on long routes, re-scanning the longest route costs
+    far more than the moves it finds)."""
     return _search(cost, neigh, routes, lens, pre, rcost, route_of, pos, order, limit,
                    max_moves, active, False, False)
 
@@ -434,6 +452,7 @@ def _search(cost, neigh, routes, lens, pre, rcost, route_of, pos, order, limit, 
     closing = full  # whether the search must end on a full pass without improvement
     moves = 0
     cur = rcost.max()
+    top = unique_top(rcost, cur)  # the longest route, as last seen alone at the top
     while moves < max_moves:
         improved = False
         for u in order:
@@ -453,13 +472,12 @@ def _search(cost, neigh, routes, lens, pre, rcost, route_of, pos, order, limit, 
                 if done:
                     moves += 1
                     improved = True
-                    before = cur
                     cur = rcost.max()
                     _mark_changed(routes, lens, ru, succ, pred, active)
                     if rv != ru:
                         _mark_changed(routes, lens, rv, succ, pred, active)
-                    if closing or (longest and cur < before):
-                        _mark_longest(routes, lens, rcost, active)
+                    if longest:
+                        top = _mark_new_top(routes, lens, rcost, cur, top, active)
             for e in range(m):
                 if lens[e] == 0:
                     ru = route_of[u]
@@ -467,12 +485,11 @@ def _search(cost, neigh, routes, lens, pre, rcost, route_of, pos, order, limit, 
                                   e, pc, buf):
                         moves += 1
                         improved = True
-                        before = cur
                         cur = rcost.max()
                         _mark_changed(routes, lens, ru, succ, pred, active)
                         _mark_changed(routes, lens, e, succ, pred, active)
-                        if closing or (longest and cur < before):
-                            _mark_longest(routes, lens, rcost, active)
+                        if longest:
+                            top = _mark_new_top(routes, lens, rcost, cur, top, active)
                     break
             if moves >= max_moves:
                 break

@@ -274,8 +274,8 @@ def local_search(cost: np.ndarray, neigh: np.ndarray, routes: list[list[int]], o
     ``starts`` gives each route's first node (default: the base). With ``active`` (target
     ids), the twin of ``local_search.local_search_active``: only those targets and the ones
     that moves activate are scanned, and there is no closing full pass; with ``longest``
-    False as well, of ``local_search.local_search_near`` (a drop of the makespan does not
-    activate the longest route)."""
+    False as well, of ``local_search.local_search_near`` (a route newly alone at the top is
+    not activated as a whole)."""
     st = _State(cost, routes, limit, starts)
     m = len(routes)
     links: dict[int, tuple[int, int]] = {}
@@ -289,9 +289,21 @@ def local_search(cost: np.ndarray, neigh: np.ndarray, routes: list[list[int]], o
                 links[t[i]] = (t[i - 1], t[i + 1])
                 todo.add(t[i])
 
-    def mark_longest(before: float) -> None:
-        if closing or (longest and max(st.c) < before):
-            todo.update(st.r[st.c.index(max(st.c))][1:-1])
+    def unique_top() -> int:
+        cur = max(st.c)
+        tops = [k for k, c in enumerate(st.c) if c >= cur - 1e-10 * cur]
+        return tops[0] if len(tops) == 1 else -1
+
+    top = unique_top()
+
+    def mark_top() -> None:  # a route newly alone at the top: all its targets
+        nonlocal top
+        if not longest:
+            return
+        new = unique_top()
+        if new >= 0 and new != top:
+            todo.update(st.r[new][1:-1])
+        top = new
 
     for k in range(m):
         mark(k)
@@ -310,19 +322,19 @@ def local_search(cost: np.ndarray, neigh: np.ndarray, routes: list[list[int]], o
                 done = st.intra(cur, u, int(v)) if ru == rv else st.inter(cur, u, int(v))
                 if done:
                     improved = True
-                    before, cur = cur, max(st.c)
+                    cur = max(st.c)
                     mark(ru)
                     mark(rv)
-                    mark_longest(before)
+                    mark_top()
             for e in range(m):
                 if len(st.r[e]) == 2:
                     ru = st.where(u)[0]
                     if st.empty(cur, u, e):
                         improved = True
-                        before, cur = cur, max(st.c)
+                        cur = max(st.c)
                         mark(ru)
                         mark(e)
-                        mark_longest(before)
+                        mark_top()
                     break
         if not improved:
             if full or not closing:
