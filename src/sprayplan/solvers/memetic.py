@@ -102,7 +102,7 @@ class Params(FromFile):
         makes a child; the others are ILS batches (or the TSP phase).
     near_from: on fields of at least this many targets, the local searches from changed
         targets (after a kick, an or-3opt pass or the TSP phase) stay near the change: a
-        drop of the makespan does not re-scan the whole longest route (None: it always does).
+        new longest route is not re-scanned as a whole (None: it always is).
     route_tsp: on fields of at least ``ils_from`` targets, one batch in ``route_tsp_every``
         of the ILS is instead an iterated TSP search (``_kernels/route_tsp.py``) on every
         route of at least ``route_tsp_from`` targets of the best solution, the local search
