@@ -97,7 +97,8 @@ def _apply(cost, routes, lens, pre, rcost, route_of, pos, pc, cnt0, cnt1, ra, rb
 @njit(cache=True)
 def improves(rcost: np.ndarray, cur: float, ra: int, rb: int, na: float, nb: float,
              limit: float) -> bool:
-    """Whether new costs na (route ra) and nb (route rb, or -1) improve (makespan, total)."""
+    """Whether new costs na (route ra) and nb (route rb, or -1) improve (makespan, total);
+    ``cur`` is the makespan, ``rcost.max()``."""
     if na > limit or nb > limit:
         return False
     eps = 1e-10 * cur
@@ -107,6 +108,9 @@ def improves(rcost: np.ndarray, cur: float, ra: int, rb: int, na: float, nb: flo
     old = rcost[ra] + (rcost[rb] if rb >= 0 else 0.0)
     if na + nb < old - eps:
         return True
+    # the makespan can only drop below cur if ra or rb holds it (cur is rcost.max())
+    if nm >= cur - eps or (rcost[ra] < cur and (rb < 0 or rcost[rb] < cur)):
+        return False
     other = 0.0
     for r in range(rcost.shape[0]):
         if r != ra and r != rb and rcost[r] > other:
@@ -129,6 +133,39 @@ def _best_rev(cost, routes, pre, pc, s, cnt, p) -> float:
         return c1
     pc[s, p, 3] = 0
     return c0
+
+
+@njit(cache=True)
+def _segment_in(cost, routes, pre, r, x, y, t, f, g) -> float:
+    """Cost change of route r when its targets between positions x and y (exclusive) give
+    way to the segment of route t from position f to g (g < f: empty; either orientation,
+    the better one; its inner cost counted as ``pieces_cost`` does)."""
+    left = routes[r, x]
+    right = routes[r, y]
+    out = pre[r, x] - pre[r, y]
+    if g < f:
+        return out + cost[left, right]
+    first = routes[t, f]
+    last = routes[t, g]
+    fwd = cost[left, first] + cost[last, right]
+    rev = cost[left, last] + cost[first, right]
+    return out + pre[t, g] - pre[t, f] + (fwd if fwd < rev else rev)
+
+
+@njit(cache=True)
+def _exchange_may_improve(cost, routes, pre, rcost, cur, h, a, b, s1, e1, s2, e2, a_top,
+                          b_top) -> bool:
+    """False only when the exchange of A[s1..e1] and B[s2..e2] cannot pass ``improves``
+    in any orientation: neither does the total drop nor can the makespan (which needs
+    every route of the two that holds it to get shorter). A cheap necessary test, with
+    ``h`` of room for rounding, so that it never drops a move the full test would take."""
+    da = _segment_in(cost, routes, pre, a, s1 - 1, e1 + 1, b, s2, e2)
+    db = _segment_in(cost, routes, pre, b, s2 - 1, e2 + 1, a, s1, e1)
+    if da + db < -h:
+        return True
+    if not (a_top or b_top):
+        return False
+    return (not a_top or da < -h) and (not b_top or db < -h)
 
 
 @njit(cache=True)
@@ -162,6 +199,9 @@ def _try_inter(cost, routes, lens, pre, rcost, route_of, pos, limit, cur, u, v, 
             _apply(cost, routes, lens, pre, rcost, route_of, pos, pc, 2, 2, a, b, buf)
             return True
     # segment exchanges: S1 of A at u (k1 targets), S2 of B next to v (k2 targets)
+    h = 5e-11 * cur  # half the tie tolerance of ``improves``: room for rounding
+    a_top = rcost[a] >= cur
+    b_top = rcost[b] >= cur
     for side in range(2):
         for k1 in range(1, 4):
             if side == 0:
@@ -188,6 +228,9 @@ def _try_inter(cost, routes, lens, pre, rcost, route_of, pos, limit, cur, u, v, 
                     _set(pc, 1, 0, b, 0, s2 - 1, 0)
                     _set(pc, 1, 1, a, s1, e1, 0)
                     _set(pc, 1, 2, b, pv, lb + 1, 0)
+                if not _exchange_may_improve(cost, routes, pre, rcost, cur, h, a, b, s1, e1, s2,
+                                             e2, a_top, b_top):
+                    continue
                 _set(pc, 0, 0, a, 0, s1 - 1, 0)
                 _set(pc, 0, 1, b, s2, e2, 0)
                 _set(pc, 0, 2, a, e1 + 1, la + 1, 0)
@@ -225,6 +268,29 @@ def _try_empty(cost, routes, lens, pre, rcost, route_of, pos, limit, cur, u, e, 
 
 
 @njit(cache=True)
+def _two_opt_delta(cost, routes, pre, a, i, j) -> float:
+    """Cost change of route a when the targets at positions i + 1..j are reversed."""
+    return (cost[routes[a, i], routes[a, j]] + cost[routes[a, i + 1], routes[a, j + 1]]
+            - (pre[a, i + 1] - pre[a, i]) - (pre[a, j + 1] - pre[a, j]))
+
+
+@njit(cache=True)
+def _or_delta(cost, routes, pre, a, s, e, q) -> float:
+    """Cost change of route a when its targets s..e move between positions q and q + 1
+    (q < s - 1 or q > e), in the better orientation."""
+    p = routes[a, s - 1]
+    nx = routes[a, e + 1]
+    x = routes[a, q]
+    y = routes[a, q + 1]
+    first = routes[a, s]
+    last = routes[a, e]
+    fwd = cost[x, first] + cost[last, y]
+    rev = cost[x, last] + cost[first, y]
+    return (cost[p, nx] + (fwd if fwd < rev else rev) - (pre[a, s] - pre[a, s - 1])
+            - (pre[a, e + 1] - pre[a, e]) - (pre[a, q + 1] - pre[a, q]))
+
+
+@njit(cache=True)
 def _try_intra(cost, routes, lens, pre, rcost, route_of, pos, limit, cur, u, v, pc, buf) -> bool:
     a = route_of[u]
     pu = pos[u]
@@ -232,22 +298,21 @@ def _try_intra(cost, routes, lens, pre, rcost, route_of, pos, limit, cur, u, v, 
     la = lens[a]
     i = min(pu, pv)
     j = max(pu, pv)
+    # a move within one route passes ``improves`` only if the route gets shorter (by more
+    # than the tie tolerance): moves whose direct change is not below -h are not costed
+    h = 5e-11 * cur
     # 2-opt: reverse (i, j] or [i, j), making a_i and a_j adjacent
     if j > i + 1:
-        _set(pc, 0, 0, a, 0, i, 0)
-        _set(pc, 0, 1, a, i + 1, j, 1)
-        _set(pc, 0, 2, a, j + 1, la + 1, 0)
-        na = pieces_cost(cost, routes, pre, pc, 0, 3)
-        if improves(rcost, cur, a, -1, na, 0.0, limit):
-            _apply(cost, routes, lens, pre, rcost, route_of, pos, pc, 3, 0, a, -1, buf)
-            return True
-        _set(pc, 0, 0, a, 0, i - 1, 0)
-        _set(pc, 0, 1, a, i, j - 1, 1)
-        _set(pc, 0, 2, a, j, la + 1, 0)
-        na = pieces_cost(cost, routes, pre, pc, 0, 3)
-        if improves(rcost, cur, a, -1, na, 0.0, limit):
-            _apply(cost, routes, lens, pre, rcost, route_of, pos, pc, 3, 0, a, -1, buf)
-            return True
+        for t in range(2):  # reverse (i, j] (t = 0) or [i, j)
+            if _two_opt_delta(cost, routes, pre, a, i - t, j - t) >= -h:
+                continue
+            _set(pc, 0, 0, a, 0, i - t, 0)
+            _set(pc, 0, 1, a, i + 1 - t, j - t, 1)
+            _set(pc, 0, 2, a, j + 1 - t, la + 1, 0)
+            na = pieces_cost(cost, routes, pre, pc, 0, 3)
+            if improves(rcost, cur, a, -1, na, 0.0, limit):
+                _apply(cost, routes, lens, pre, rcost, route_of, pos, pc, 3, 0, a, -1, buf)
+                return True
     # or-opt: a segment of k targets starting (side 0) or ending (side 1) at u, next to v
     for side in range(2):
         for k in range(1, 4):
@@ -279,6 +344,8 @@ def _try_intra(cost, routes, lens, pre, rcost, route_of, pos, limit, cur, u, v, 
                     seg = 2
                 else:
                     continue
+                if _or_delta(cost, routes, pre, a, s, e, q) >= -h:
+                    continue
                 na = _best_rev(cost, routes, pre, pc, 0, 4, seg)
                 if improves(rcost, cur, a, -1, na, 0.0, limit):
                     _apply(cost, routes, lens, pre, rcost, route_of, pos, pc, 4, 0, a, -1, buf)
@@ -298,12 +365,29 @@ def _mark_changed(routes, lens, r, succ, pred, active) -> None:
 
 
 @njit(cache=True)
-def _mark_longest(routes, lens, rcost, active) -> None:
-    """Activate every target of the longest route (first of ties): its moves depend on the
-    other routes' costs, not only on its own neighbourhood."""
-    r = np.argmax(rcost)
-    for i in range(1, lens[r] + 1):
-        active[routes[r, i]] = True
+def unique_top(rcost: np.ndarray, cur: float) -> int:
+    """The route that alone holds the makespan ``cur`` (every other one shorter by more
+    than the tie tolerance of ``improves``), else -1."""
+    eps = 1e-10 * cur
+    top = -1
+    for r in range(rcost.shape[0]):
+        if rcost[r] >= cur - eps:
+            if top >= 0:
+                return -1
+            top = r
+    return top
+
+
+@njit(cache=True)
+def _mark_new_top(routes, lens, rcost, cur, top, active) -> int:
+    """Activate every target of the longest route when it has just become the only one to
+    hold the makespan (``top`` was the last one): only then can moves that shorten it at
+    the cost of a longer total pass ``improves`` where they did not. Returns the new top."""
+    r = unique_top(rcost, cur)
+    if r >= 0 and r != top:
+        for i in range(1, lens[r] + 1):
+            active[routes[r, i]] = True
+    return r
 
 
 @njit(cache=True)
@@ -315,7 +399,8 @@ def local_search(cost: np.ndarray, neigh: np.ndarray, routes: np.ndarray, lens: 
     ``order`` is the sequence in which targets u are scanned in every pass; ``neigh[u]``
     lists u's candidate partners v. After a pass with improvements, the next pass scans
     only the targets whose predecessor or successor changed since their last scan (don't-
-    look bits), plus the longest route's; the search ends only after a full pass without
+    look bits), plus the longest route's whenever a move leaves a new route alone at the
+    top (see ``_mark_new_top``); the search ends only after a full pass without
     improvement, so the result is a true local optimum.
     """
     active = np.zeros(cost.shape[0], dtype=np.bool_)
@@ -340,9 +425,9 @@ def local_search_near(cost: np.ndarray, neigh: np.ndarray, routes: np.ndarray,
                       lens: np.ndarray, pre: np.ndarray, rcost: np.ndarray,
                       route_of: np.ndarray, pos: np.ndarray, order: np.ndarray, limit: float,
                       max_moves: int, active: np.ndarray) -> int:
-    """Like ``local_search_active``, but a drop of the makespan does not activate the
-    whole longest route: the scan stays near the change (on long routes, re-scanning the
-    longest route after every drop costs far more than the moves it finds)."""
+    """Like ``local_search_active``, but a new longest route is not activated as a whole:
+    the scan stays near the change (on long routes, re-scanning the longest route costs
+    far more than the moves it finds)."""
     return _search(cost, neigh, routes, lens, pre, rcost, route_of, pos, order, limit,
                    max_moves, active, False, False)
 
@@ -367,6 +452,7 @@ def _search(cost, neigh, routes, lens, pre, rcost, route_of, pos, order, limit, 
     closing = full  # whether the search must end on a full pass without improvement
     moves = 0
     cur = rcost.max()
+    top = unique_top(rcost, cur)  # the longest route, as last seen alone at the top
     while moves < max_moves:
         improved = False
         for u in order:
@@ -386,13 +472,12 @@ def _search(cost, neigh, routes, lens, pre, rcost, route_of, pos, order, limit, 
                 if done:
                     moves += 1
                     improved = True
-                    before = cur
                     cur = rcost.max()
                     _mark_changed(routes, lens, ru, succ, pred, active)
                     if rv != ru:
                         _mark_changed(routes, lens, rv, succ, pred, active)
-                    if closing or (longest and cur < before):
-                        _mark_longest(routes, lens, rcost, active)
+                    if longest:
+                        top = _mark_new_top(routes, lens, rcost, cur, top, active)
             for e in range(m):
                 if lens[e] == 0:
                     ru = route_of[u]
@@ -400,12 +485,11 @@ def _search(cost, neigh, routes, lens, pre, rcost, route_of, pos, order, limit, 
                                   e, pc, buf):
                         moves += 1
                         improved = True
-                        before = cur
                         cur = rcost.max()
                         _mark_changed(routes, lens, ru, succ, pred, active)
                         _mark_changed(routes, lens, e, succ, pred, active)
-                        if closing or (longest and cur < before):
-                            _mark_longest(routes, lens, rcost, active)
+                        if longest:
+                            top = _mark_new_top(routes, lens, rcost, cur, top, active)
                     break
             if moves >= max_moves:
                 break

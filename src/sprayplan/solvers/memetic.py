@@ -111,7 +111,7 @@ class Params(FromFile):
         and TSP phases that the same time buys find).
     near_from: on fields of at least this many targets, the local searches from changed
         targets (after a kick, an or-3opt pass or the TSP phase) stay near the change: a
-        drop of the makespan does not re-scan the whole longest route (None: it always does).
+        new longest route is not re-scanned as a whole (None: it always is).
     route_tsp: on fields of at least ``ils_from`` targets, one iteration in
         ``route_tsp_every`` (the second, then every ``route_tsp_every``-th) is an iterated
         TSP search (``_kernels/route_tsp.py``) on every route of at least
