@@ -97,7 +97,7 @@ def fly(plan: Plan, faults: list[Faults], scale: float, operator: list[tuple[flo
     emu = EmulatorProcess(m, ps, clock, faults).start()
     mc = MissionControl(plan, {k: f"udp:127.0.0.1:{p}" for k, p in enumerate(ps)},
                         export=EXPORT, options=FlyOptions(auto=True, upload=UPLOAD[0],
-                                           link_timeout=max(20.0, scale), max_time=20000,
+                                           link_timeout=5.0, max_time=20000,
                                            seed=seed), clock=clock)
     timers = [threading.Timer(t / scale, mc.commands.put, args=(c,)) for t, c in operator]
     for tm in timers:

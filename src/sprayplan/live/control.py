@@ -86,10 +86,15 @@ class FlyOptions:
     connect_timeout: float = 10.0
     max_time: float = math.inf  # give up after this long (controller seconds)
     upload: str = "splice"  # in flight: "splice" (see module doc) or "hold" (stop, upload, resume)
+    # seconds a vehicle that lost its link flies on before its own failsafe takes it home
+    # (ArduCopter FS_GCS_ENABLE 1, FS_GCS_TIMEOUT); inf: no failsafe, it flies its mission out
+    gcs_failsafe: float = 5.0
 
     def __post_init__(self) -> None:
         if self.upload not in ("hold", "splice"):
             raise ValueError(f"upload must be 'hold' or 'splice', got {self.upload!r}")
+        if not self.gcs_failsafe >= 0:
+            raise ValueError("gcs_failsafe must be >= 0")
         for name in ("link_timeout", "home_tolerance", "budget", "connect_timeout"):
             if not getattr(self, name) > 0:
                 raise ValueError(f"{name} must be > 0")
@@ -101,7 +106,9 @@ class _Drone:
     link: Link
     queue: list[list[int]]
     alive: bool = True
-    phase: str = "ground"  # ground, air (on a sortie), hold (stopped for an upload), home (RTL), failed
+    # ground, air (on a sortie), hold (stopped for an upload), home (RTL), lost (silent in
+    # the air: out of the plan, its reports still read), failed
+    phase: str = "ground"
     upload: Upload | None = None
     node: int | None = 0  # where the current leg began (None: a point in the air)
     point: np.ndarray = field(default_factory=lambda: np.zeros(3))
@@ -124,6 +131,8 @@ class _Drone:
     relative_alt: float | None = None
     pct: int | None = None  # battery percent, as of the message handled
     pct_at: float = 0.0  # vehicle time of that report
+    rtl_sent: float = 0.0  # wall time of the last RTL sent to it while lost
+    short: float | None = None  # battery seconds measured at the base, short for its sortie
 
 
 class MissionControl:
@@ -177,6 +186,9 @@ class MissionControl:
         self._took: list[float] = []  # vehicle seconds from decision to accepted upload
         self._holds: list[float] = []  # vehicle seconds each hold lasted
         self.mode_rtts: list[float] = []  # wall seconds from a BRAKE sent to its ack
+        # drone -> trees a lost drone could still spray before its failsafe: given to no one
+        # until its fate is known (heard again, or nothing else is left to fly)
+        self.quarantine: dict[int, set[int]] = {}
 
     # record ---------------------------------------------------------------------------
     def note(self, t: float, kind: str, drone: int | None, message: str, **extra: Any) -> None:
@@ -226,7 +238,7 @@ class MissionControl:
             # it stays at the spray point: what comes next starts at that node
             st.node, st.point, st.leg_t0 = x + 1, self.fp[x + 1].copy(), max(t, t_arr)
             return st.point.copy()
-        if st.phase in ("air", "home"):
+        if st.phase in ("air", "home", "lost"):
             self._seg(st, "fly", st.leg_t0, max(t, st.leg_t0), st.point, p, st.node, None,
                       rtl=st.phase == "home")
         st.node, st.point, st.leg_t0 = None, p, t
@@ -247,7 +259,7 @@ class MissionControl:
             st.pct, st.pct_at = int(msg.battery_remaining), t
         if t < st.since and kind != "GLOBAL_POSITION_INT" and kind != "SERVO_OUTPUT_RAW":
             return  # queued before its last start: already acted on, or stale
-        if kind == "MISSION_ITEM_REACHED" and up is not None and st.phase == "air":
+        if kind == "MISSION_ITEM_REACHED" and up is not None and st.phase in ("air", "lost"):
             seq = int(msg.seq)
             if seq in up.arrive:
                 x = up.targets[up.arrive.index(seq)]
@@ -282,6 +294,7 @@ class MissionControl:
                     self.doubled.append(sp)
                 else:
                     self.sprays[x] = sp
+                self.quarantine.get(st.k, set()).discard(x)
                 for o in self.drones:  # a race lost to a late upload: it must not spray it too
                     if o is not st and o.alive and o.phase == "air" and self._conflict(o) \
                             is not None:
@@ -301,7 +314,7 @@ class MissionControl:
                 st.leg_t0 = t
         elif kind == "HEARTBEAT" and msg.type != ML.MAV_TYPE_GCS:
             armed = bool(msg.base_mode & ML.MAV_MODE_FLAG_SAFETY_ARMED)
-            if not armed and st.phase in ("air", "home", "hold"):
+            if not armed and st.phase in ("air", "home", "hold", "lost"):
                 rel = st.relative_alt
                 if rel is not None and rel < self.opt.landed_alt:
                     self._landed(st, t)
@@ -366,6 +379,7 @@ class MissionControl:
             self._cut(st, t)
         st.alive, st.phase = False, "failed"
         st.queue = []
+        self.quarantine.pop(k, None)  # its fate is known: what it did not spray is free
         self.failed[k] = t
         self.note(t, "fail", k, f"drone {k + 1} out: {why}; its trees go to the others")
         self._pending.append(f"drone {k + 1} failed")
@@ -690,9 +704,9 @@ class MissionControl:
         starts: list[Start] = []
         keep: dict[int, tuple[list[int], int]] = {}  # drone -> (targets kept, index of the last)
         lows: set[int] = set()  # drones that go home after what they keep
-        busy: set[int] = set()
+        busy: set[int] = set().union(*self.quarantine.values())
         for st in self.drones:
-            if not st.alive:
+            if not st.alive or st.phase == "lost":
                 continue
             d = m.drones[st.k]
             e, c = fv.endurance(d), fv.tank(d)
@@ -845,10 +859,15 @@ class MissionControl:
             except (OSError, ConnectionError) as e:
                 if st.alive:
                     self.fail(st.k, f"link error: {e}")
+            back = st.phase == "lost" and bool(st.link.events)
             while st.link.events:
                 t, msg = st.link.events.popleft()
                 if st.alive:
                     self._handle(st, t, msg)
+            if back and st.alive:  # heard again: what it did is known now; home
+                self.fail(st.k, "its link came back after it was lost", listening=True)
+            elif st.phase == "lost" and time.monotonic() - st.rtl_sent > 0.5:
+                self._send_rtl(st)
 
     def prepare(self) -> None:
         """What every re-plan needs, done before the flight so that no decision waits for
@@ -927,21 +946,101 @@ class MissionControl:
     def _check_links(self, now: float) -> None:
         """A drone is lost when silent beyond the timeout by the controller's clock and,
         when other drones are heard, by theirs too (so a stalled ground station, which then
-        reads everyone's backlog, takes no one for lost)."""
+        reads everyone's backlog, takes no one for lost); with no other drone heard, also
+        for more than a second of wall time (a stall of the ground station is no silence)."""
         heard = [s for s in self.drones if s.alive and s.link.t.heard is not None]
         for st in heard:
             silent = now - float(st.link.t.heard)  # type: ignore[arg-type]
             others = [o.link.vehicle_time() for o in heard if o is not st]
             if others:
                 silent = min(silent, max(others) - st.link.vehicle_time())
-            if silent > self.opt.link_timeout:
+            elif silent / self.clock.scale <= 1.0:
+                continue
+            if silent > self.opt.link_timeout and st.phase != "lost":
                 self._drain(st)  # what it reported before it went silent counts
                 if st.alive:
-                    self.fail(st.k, f"link silent for {silent:.1f} s")
+                    self._lose(st, f"link silent for {silent:.1f} s")
+
+    def _lose(self, st: _Drone, why: str) -> None:
+        """A drone in the air gone silent: out of the plan, told to come home (RTL, resent
+        while it stays silent), its reports still read. The trees it could still spray
+        before its own failsafe takes it home (``gcs_failsafe`` after its last report) are
+        quarantined: given to no other drone until it is heard again (its reports then tell
+        what it sprayed, and it is sent home) or nothing else is left to fly. The rest of
+        its trees go to the others at once."""
+        if st.phase not in ("air", "hold"):
+            self.fail(st.k, why)
+            return
+        t = st.link.vehicle_time()
+        self._send_rtl(st)
+        held = self._reachable(st, t + self.opt.gcs_failsafe)
+        self.quarantine[st.k] = set(held)
+        if st.phase == "hold":  # at rest: its record goes on from there
+            self._cut(st, t)
+        st.phase, st.queue = "lost", []
+        self.note(t, "lost", st.k, f"drone {st.k + 1} lost: {why}; sent home (RTL); "
+                  + (f"{', '.join(self.mission.label(x) for x in held)} it could still spray "
+                     "before its failsafe stay its own until it is heard again or nothing "
+                     "else is left" if held else "it can spray no tree before its failsafe")
+                  + "; its other trees go to the others")
+        self._pending.append(f"drone {st.k + 1} lost")
+
+    def _send_rtl(self, st: _Drone) -> None:
+        st.rtl_sent = time.monotonic()
+        try:  # home, sprayer off, should the vehicle still be listening
+            st.link.send_command(ML.MAV_CMD_DO_SET_MODE, ML.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED,
+                                 COPTER_MODES["RTL"])
+        except OSError:
+            pass
+
+    def _reachable(self, st: _Drone, t_end: float) -> list[int]:
+        """The unsprayed trees of a drone's mission it could begin to spray by ``t_end``
+        from its last reported state, on route leg times 20 % faster than the model's."""
+        up = st.upload
+        if up is None:
+            return []
+        legs = self._legs(st.k, up.targets)
+        out: list[int] = []
+        if st.hold is not None or st.arrived is not None:
+            x, t_arr = (st.hold[0], st.hold[2]) if st.hold is not None \
+                else st.arrived  # type: ignore[misc]
+            i = up.targets.index(x)
+            out.append(x)
+            clock, i = t_arr + float(self.tau[x]), i + 1
+            first = float(legs[i]) if i < len(up.targets) else 0.0
+        else:
+            i = st.next_idx
+            clock = st.leg_t0
+            if i >= len(up.targets):
+                return out
+            x = up.targets[i]
+            prev = up.targets[i - 1] + 1 if i else 0
+            if st.node == prev:
+                first = float(legs[i])
+            elif st.node is not None:
+                first = float(self.mission.route_leg_times(st.k, [st.node, x + 1])[0])
+            else:
+                first = float(self.mission.drones[st.k].travel_time(st.point, self.fp[x + 1]))
+        t0 = clock
+        while i < len(up.targets):
+            x = up.targets[i]
+            arrive = clock + first
+            if t0 + 0.8 * (arrive - t0) > t_end:
+                break
+            out.append(x)
+            clock = arrive + float(self.tau[x])
+            i += 1
+            first = float(legs[i]) if i < len(up.targets) else 0.0
+        return [x for x in out if x not in self.sprays]
 
     def _done(self) -> bool:
-        alive = [s for s in self.drones if s.alive]
-        return all(s.phase == "ground" and not s.queue for s in alive)
+        alive = [s for s in self.drones if s.alive and s.phase != "lost"]
+        if not all(s.phase == "ground" and not s.queue for s in alive):
+            return False
+        lost = [s for s in self.drones if s.alive and s.phase == "lost"]
+        for st in lost:  # nothing else left to fly: the quarantined trees go to the others
+            self.fail(st.k, "never heard again")
+        return not lost
 
     def run(self) -> History:
         """Fly until every drone left is on the ground with nothing more to fly."""

@@ -118,15 +118,21 @@ def stop_all(mc: MissionControl, drones: list[_Drone]) -> list[_Drone]:
                     waiting.pop(st.k, None)
                     continue
                 late_v = st.link.vehicle_time() - t_start[st.k] > HOLD_VEHICLE_TIMEOUT
-                silent = mc.clock.now() - c0 > HOLD_VEHICLE_TIMEOUT  # by the clock: no reports
+                # silence by the other vehicles' clocks (all links were just read, so a
+                # loaded ground station takes no one for silent); by ours when none is heard
+                others = [o.link.vehicle_time() for o in mc.drones
+                          if o.alive and o is not st and o.link.t.heard is not None]
+                gap = max(others) - st.link.vehicle_time() if others else mc.clock.now() - c0
+                silent = gap > min(mc.opt.link_timeout, HOLD_VEHICLE_TIMEOUT) and (
+                    bool(others) or gap / mc.clock.scale > 1.0)
                 if st.k in waiting and (late_v or silent):
                     waiting.pop(st.k, None)
                     if late_v:
                         mc._home(st, st.link.vehicle_time(), "no stop (BRAKE) within "
                                  f"{HOLD_VEHICLE_TIMEOUT:g} s")
                     else:
-                        mc.fail(st.k, f"silent for {HOLD_VEHICLE_TIMEOUT:g} s while it was to "
-                                "stop")
+                        mc._drain(st)
+                        mc._lose(st, f"silent for {gap:.1f} s while it was to stop")
     finally:
         mc._draining = False
     return [st for st in held if st.alive and st.phase == "hold"]
@@ -177,7 +183,7 @@ def replan_hold(mc: MissionControl, why: str, forced: set[int], wall0: float) ->
     stop: list[_Drone] = []
     for st in mc.drones:
         if not st.alive or st.phase != "air" or st.k in forced:
-            continue
+            continue  # (a lost drone is out of the plan: never stopped)
         heard = st.link.t.heard
         if heard is None or (mc.clock.now() - heard) / mc.clock.scale > 1.0:
             forced.add(st.k)  # no upload to a drone out of touch: it keeps its mission
@@ -192,9 +198,9 @@ def replan_hold(mc: MissionControl, why: str, forced: set[int], wall0: float) ->
     starts: list[Start] = []
     keep: dict[int, list[int]] = {}
     lows: set[int] = set()
-    busy: set[int] = set()
+    busy: set[int] = set().union(*mc.quarantine.values())
     for st in mc.drones:
-        if not st.alive:
+        if not st.alive or st.phase == "lost":
             continue
         d = m.drones[st.k]
         e, c = fv.endurance(d), fv.tank(d)
