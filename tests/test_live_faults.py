@@ -30,7 +30,7 @@ from sprayplan.sim import fleet_view as fv
 from sprayplan.sim.check import check_history
 
 from .geo_data import BASE_L93, l93_csv, survey
-from .test_live import COLUMNS, _fly, _physical
+from .test_live import COLUMNS, _assert_every_tree_once, _fly, _physical
 
 DRONE = Drone(speed=5.0, endurance=250.0, reserve=30.0, swap_time=20.0, motion="vehicle")
 
@@ -136,3 +136,21 @@ def test_battery_estimate_is_never_above_the_truth_when_the_model_disagrees(
         assert math.isclose(have, model) and have <= true + e / 100.0 + 1e-9
     else:
         assert have <= true + 1e-9
+
+
+@pytest.mark.parametrize("upload", ["splice", "hold"])
+def test_a_drone_silent_but_flying_is_quarantined_not_double_sprayed(plan: Plan,
+                                                                      upload: str) -> None:
+    """Drone 2's reports are held back for 40 s (a stalled radio) while it flies on and
+    sprays: it is declared lost, sent home, and the trees it could still spray before its
+    failsafe are given to no one; when its late reports arrive they say what it sprayed.
+    No tree is sprayed twice, none lost, and the log passes the checker."""
+    mc, vs, h = _fly(plan, [Faults(), Faults(mute=(30.0, 70.0)), Faults()], link_timeout=5.0,
+                     upload=upload)
+    lost = [e for e in mc.log if e["type"] == "lost"]
+    assert lost and lost[0]["drone"] == 1, [e["message"] for e in mc.log]
+    assert any(e["type"] == "fail" and "came back" in e["message"] for e in mc.log)
+    # it sprayed while silent, and those sprays were counted from its late reports
+    late = [x for x, t0, _ in vs[1].sprays if t0 > 30.0]
+    assert late and all(mc.sprays[x].drone == 1 for x in late)
+    _assert_every_tree_once(plan, mc, vs, h)

@@ -314,6 +314,9 @@ class MissionControl:
                 st.leg_t0 = t
         elif kind == "HEARTBEAT" and msg.type != ML.MAV_TYPE_GCS:
             armed = bool(msg.base_mode & ML.MAV_MODE_FLAG_SAFETY_ARMED)
+            if armed and st.phase == "lost" and int(msg.custom_mode) == COPTER_MODES["RTL"]:
+                p = self._cut(st, t)  # it took the RTL sent while it was silent: homing
+                st.phase, st.home_eta = "home", t + fv.rtl_time(self.mission, st.k, p)
             if not armed and st.phase in ("air", "home", "hold", "lost"):
                 rel = st.relative_alt
                 if rel is not None and rel < self.opt.landed_alt:

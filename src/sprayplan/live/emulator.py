@@ -37,7 +37,8 @@ it flies in AUTO (a leg or a waypoint hold) is noted in ``auto_uploads`` (refuse
 Injectable faults (:class:`Faults`): a lost link (the radio goes silent and the vehicle
 returns home, as ArduPilot's GCS failsafe FS_GCS_ENABLE=1 does, sprayer off), a crash
 (disarmed in the air; it stays where it fell), a battery drop, faster drain, and refused
-uploads (MISSION_ACK with MAV_MISSION_DENIED; ``refuse_in_air``: only those in the air).
+uploads (MISSION_ACK with MAV_MISSION_DENIED; ``refuse_in_air``: only those in the air), and
+a muted radio (``mute``: its reports held back for a while, then delivered late, in order).
 
 The emulator also keeps the physical truth, ``sprays``: every hold completed at a spray
 point with the sprayer on, so tests can compare it with what the ground station believed,
@@ -86,6 +87,9 @@ class Faults:
     no_fix: bool = False  # EKF without absolute position, no GPS fix
     strict_uploads: bool = False  # refuse a mission upload that comes while flying in AUTO
     refuse_in_air: int = 0  # the first N uploads that come while it is in the air are refused
+    # (from, to): its reports are held back (a stalled radio), then all arrive at ``to``; it
+    # still hears the ground station meanwhile
+    mute: tuple[float, float] | None = None
 
 
 @dataclass
@@ -158,6 +162,8 @@ class EmulatedVehicle:
         self.holds: list[tuple[float, int]] = []  # (time, mode) of each BRAKE / LOITER taken
         self.modes: list[tuple[float, int]] = []  # (time, mode) of every mode change
         self._drop_done = False
+        self._muted = False
+        self._held: list[tuple[str, tuple[Any, ...]]] = []  # reports held back while muted
         self._last_command: tuple[int, float, float] | None = None
         self._last_result = 0
         self._tick = 0
@@ -188,7 +194,9 @@ class EmulatedVehicle:
 
     # sending -----------------------------------------------------------------------------
     def _send(self, fn: str, *args: Any) -> None:
-        if self.link_up:
+        if self.link_up and self._muted:
+            self._held.append((fn, args))
+        elif self.link_up:
             getattr(self.conn.mav, fn)(*args)
 
     def _ms(self, t: float) -> int:
@@ -638,6 +646,11 @@ class EmulatedVehicle:
         """Advance to emulated time t: faults, flight, incoming messages, and (if
         ``telemetry``) the periodic reports."""
         f = self.faults
+        self._muted = f.mute is not None and f.mute[0] <= t < f.mute[1]
+        if not self._muted and self._held:
+            for fn, args in self._held:
+                getattr(self.conn.mav, fn)(*args)
+            self._held.clear()
         if f.battery_drop is not None and not self._drop_done and t >= f.battery_drop[0]:
             self._advance_to(f.battery_drop[0])
             self._drop_done = True
