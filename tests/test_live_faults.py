@@ -141,16 +141,16 @@ def test_battery_estimate_is_never_above_the_truth_when_the_model_disagrees(
 @pytest.mark.parametrize("upload", ["splice", "hold"])
 def test_a_drone_silent_but_flying_is_quarantined_not_double_sprayed(plan: Plan,
                                                                       upload: str) -> None:
-    """Drone 2's reports are held back for 40 s (a stalled radio) while it flies on and
+    """Drone 2's reports are held back for 50 s (a stalled radio) while it flies on and
     sprays: it is declared lost, sent home, and the trees it could still spray before its
     failsafe are given to no one; when its late reports arrive they say what it sprayed.
     No tree is sprayed twice, none lost, and the log passes the checker."""
-    mc, vs, h = _fly(plan, [Faults(), Faults(mute=(30.0, 70.0)), Faults()], link_timeout=5.0,
+    mc, vs, h = _fly(plan, [Faults(), Faults(mute=(40.0, 90.0)), Faults()], link_timeout=20.0,
                      upload=upload)
     lost = [e for e in mc.log if e["type"] == "lost"]
     assert lost and lost[0]["drone"] == 1, [e["message"] for e in mc.log]
     assert any(e["type"] == "fail" and "came back" in e["message"] for e in mc.log)
     # it sprayed while silent, and those sprays were counted from its late reports
-    late = [x for x, t0, _ in vs[1].sprays if t0 > 30.0]
+    late = [x for x, t0, _ in vs[1].sprays if t0 > 40.0]
     assert late and all(mc.sprays[x].drone == 1 for x in late)
     _assert_every_tree_once(plan, mc, vs, h)

@@ -967,8 +967,9 @@ class MissionControl:
     def _lose(self, st: _Drone, why: str) -> None:
         """A drone in the air gone silent: out of the plan, told to come home (RTL, resent
         while it stays silent), its reports still read. The trees it could still spray
-        before its own failsafe takes it home (``gcs_failsafe`` after its last report) are
-        quarantined: given to no other drone until it is heard again (its reports then tell
+        before its own failsafe takes it home are quarantined (it may have heard the ground
+        station up to now, so its failsafe may come ``gcs_failsafe`` after now, in the
+        vehicles' time; it flies on from its last report meanwhile): given to no other drone until it is heard again (its reports then tell
         what it sprayed, and it is sent home) or nothing else is left to fly. The rest of
         its trees go to the others at once."""
         if st.phase not in ("air", "hold"):
@@ -976,7 +977,8 @@ class MissionControl:
             return
         t = st.link.vehicle_time()
         self._send_rtl(st)
-        held = self._reachable(st, t + self.opt.gcs_failsafe)
+        now = max([self.clock.now()] + [o.link.vehicle_time() for o in self.drones])
+        held = self._reachable(st, now + self.opt.gcs_failsafe)
         self.quarantine[st.k] = set(held)
         if st.phase == "hold":  # at rest: its record goes on from there
             self._cut(st, t)
