@@ -154,3 +154,13 @@ def test_a_drone_silent_but_flying_is_quarantined_not_double_sprayed(plan: Plan,
     late = [x for x, t0, _ in vs[1].sprays if t0 > 40.0]
     assert late and all(mc.sprays[x].drone == 1 for x in late)
     _assert_every_tree_once(plan, mc, vs, h)
+
+
+def test_a_battery_drop_on_the_ground_waits_for_the_swap(plan: Plan) -> None:
+    """Drone 3's battery drops before its launch: it is not started on a battery short of
+    its sortie; once the operator (the emulator) swapped it, it flies its trees."""
+    mc, vs, h = _fly(plan, [Faults(), Faults(), Faults(battery_drop=(0.5, 60.0))])
+    launch = [e for e in mc.log if e["type"] == "launch" and e["drone"] == 2]
+    assert launch and launch[0]["t"] >= 0.5 + 0.5 * DRONE.swap_time
+    assert not mc.failed
+    _assert_every_tree_once(plan, mc, vs, h)

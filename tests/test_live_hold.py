@@ -78,3 +78,43 @@ def test_two_failures_with_holds_spray_every_tree_once(plan: Plan) -> None:
     assert any(e["type"] in ("battery", "home") and e["drone"] == 0 for e in mc.log)
     assert mc.replans
     _assert_every_tree_once(plan, mc, vs, h)
+
+
+def _low_decision(plan: Plan, have: float) -> str:
+    """What ``_low_hold`` decides for drone 1 holding at its first tree's spray point with
+    ``have`` seconds of battery: "after" (home after the next tree) or "rtl" (home now)."""
+    from types import SimpleNamespace
+
+    from sprayplan.live.control import MissionControl, _Drone
+
+    m = plan.mission
+    mc = MissionControl.__new__(MissionControl)
+    mc.mission, mc.feed, mc.log, mc._holds, mc._low, mc._pending = m, None, [], [], {}, []
+    mc.tau = np.asarray(m.hold_time, dtype=np.float64)
+    mc.fp = np.asarray(m.flight_points, dtype=np.float64)
+    calls: list[str] = []
+    mc._home = lambda st, t, why: calls.append("rtl")  # type: ignore[method-assign]
+    targets = tuple(plan.routes[0].sorties[0])
+    st = _Drone(0, None, [])  # type: ignore[arg-type]
+    st.upload = SimpleNamespace(targets=targets)  # type: ignore[assignment]
+    st.phase, st.hold, st.node = "air", (targets[0], 3, 10.0), targets[0] + 1
+    mc._low_hold(st, 10.0, have, "low")
+    return "after" if 0 in mc._low else calls[0]
+
+
+def test_low_battery_in_hold_mode_is_decided_on_the_flown_times(plan: Plan) -> None:
+    """Home after the next tree only when the battery covers, as flown (the real turns at
+    the two stops), the spray, the leg to that tree, its spray, a hold, the way home and the
+    reserve; the matrices' 90° figures would decide otherwise between the two."""
+    m = plan.mission
+    a, b = plan.routes[0].sorties[0][:2]
+    tau = m.hold_time
+    nodes = [0, a + 1, b + 1, 0]
+    flown = m.route_leg_times(0, nodes)[1:]  # T_a -> T_b, T_b -> base, turning as flown
+    ninety = m.leg_times(0, np.asarray(nodes[1:-1]), np.asarray(nodes[2:]))
+    fixed = float(tau[a] + tau[b]) + 3.0 + DRONE.reserve  # sprays, the hold allowance, reserve
+    true_need, ninety_need = fixed + float(flown.sum()), fixed + float(ninety.sum())
+    eps = 0.25 * abs(true_need - ninety_need)
+    assert eps > 0.01  # the two disagree between true_need - eps and true_need + eps
+    assert _low_decision(plan, true_need + eps) == "after"
+    assert _low_decision(plan, true_need - eps) == "rtl"

@@ -157,3 +157,27 @@ def test_a_cut_the_90_degree_figures_fit_and_the_real_turns_break_is_made_again(
     res = replan(mission, 0.0, [s], order, budget=30.0, rounds=0, seed=0)
     assert res.plans[0].finish == pytest.approx(_check_plan(mission, s, res.plans[0]),
                                                 rel=1e-12)
+
+
+@pytest.mark.parametrize("heights", [False, True])
+def test_home_first_is_decided_on_the_flown_times_of_the_turn_from_its_heading(heights):
+    """An airborne drone at a tree, its battery short of the trip to the next tree and home
+    as flown with a 180° turn there but enough for it with none (and more than the 90°
+    figures): facing away it cannot serve that tree and flies home first; facing it, it
+    can."""
+    xy = np.array([(0.0, 10.0), (0.0, 16.0)])
+    mission = _mission(xy, heights=heights, endurance=400.0, reserve=5.0)
+    nodes = [1, 2, 0]
+    hold = float(mission.node_spray_time[2])
+    ninety = float(mission.leg_times(0, np.asarray(nodes[:-1]), np.asarray(nodes[1:])).sum())
+    away = float(mission.route_leg_times(0, nodes, 180.0).sum())  # it flew south into T1
+    toward = float(mission.route_leg_times(0, nodes, 0.0).sum())
+    mid = 0.5 * (ninety + away)
+    assert toward < mid < away and ninety < mid  # the 90° figures would call both fits
+    for heading, home_first in ((180.0, True), (0.0, False)):
+        s = Start(0, 0.0, 1, mission.flight_points[1], 5.0 + hold + mid, math.inf, 1.0,
+                  [1], 0.0, heading=heading)
+        res = replan(mission, 0.0, [s], [1], budget=5.0, rounds=0, seed=0)
+        assert res.plans[0].home_first is home_first
+        if home_first:  # nothing it could fly: the tree waits for the next sortie
+            assert res.plans[0].first == []

@@ -49,6 +49,7 @@ from ..export.items import ExportOptions
 from ..mission import Mission
 from ..plan import Plan
 from ..sim import fleet_view as fv
+from ..sim.check import AIR_POINT_EPS
 from ..sim.engine import History, ReplanRecord, Segment, Spray
 from ..sim.replan import Start, replan
 from ._mav import ML
@@ -132,7 +133,7 @@ class _Drone:
     pct: int | None = None  # battery percent, as of the message handled
     pct_at: float = 0.0  # vehicle time of that report
     rtl_sent: float = 0.0  # wall time of the last RTL sent to it while lost
-    short: float | None = None  # battery seconds measured at the base, short for its sortie
+    waiting: float | None = None  # since when it waits at the base for a charged battery
 
 
 class MissionControl:
@@ -480,17 +481,15 @@ class MissionControl:
         up = st.upload
         if i is not None and up is not None:
             x = up.targets[i]
-            tm = self.mission.time_matrix(st.k)
             if st.hold is not None or st.arrived is not None:
                 y, t_arr = (st.hold[0], st.hold[2]) if st.hold is not None \
                     else st.arrived  # type: ignore[misc]
-                done = t_arr + float(self.tau[y]) + float(tm[y + 1, x + 1])
-            elif st.node is not None:
-                done = st.leg_t0 + float(tm[st.node, x + 1])
+                done = t_arr + float(self.tau[y]) + self._leg_to(st, i, y + 1)
             else:
-                done = st.leg_t0 + float(d.travel_time(st.point, self.fp[x + 1]))
+                done = st.leg_t0 + self._leg_to(st, i, st.node)
             done += float(self.tau[x])
-            if have >= (done - t) + hold_allowance(self) + float(tm[x + 1, 0]) + fv.reserve(d):
+            home = float(self._legs(st.k, up.targets[:i + 1])[-1])  # as flown: its real turn
+            if have >= (done - t) + hold_allowance(self) + home + fv.reserve(d):
                 self._low[st.k] = i
                 self.note(t, "battery", st.k, f"drone {st.k + 1}: {why}; it goes home after "
                           f"{self.mission.label(x)}")
@@ -594,7 +593,14 @@ class MissionControl:
         need = self._sortie_time(st.k, targets) + fv.reserve(d)
         if pct is not None and math.isfinite(fv.endurance(d)) \
                 and (pct + 1) / 100.0 * fv.endurance(d) < need:
-            return  # wait for a charged battery
+            # wait for a charged battery, but not for ever: its trees go to the others
+            st.waiting = now if st.waiting is None else st.waiting
+            if now - st.waiting > 2.0 * fv.swap_time(d) + 10.0:
+                self.fail(st.k, f"battery {pct}% is short of the {need:.0f} s its next sortie "
+                          f"and the reserve need, and was not charged within "
+                          f"{now - st.waiting:.0f} s", now)
+            return
+        st.waiting = None
         try:
             up = base_sortie(self.mission, st.k, targets, self.export)
         except InfeasibleError as e:
@@ -620,6 +626,33 @@ class MissionControl:
         st.since, st.next_idx = t, 0
         self.note(t, "launch", st.k, f"drone {st.k + 1} armed and started: sortie of "
                   f"{len(targets)} trees, {self._sortie_time(st.k, targets):.0f} s planned")
+
+    def _heading(self, st: _Drone) -> float | None:
+        """The heading of the drone's last horizontal move (degrees from north), as its
+        flight controller keeps it; None when it has made none since its take-off."""
+        for sg in reversed(st.segments):
+            if sg.kind == "swap":
+                return None
+            if sg.kind != "fly":
+                continue
+            dx, dy = (sg.p1 - sg.p0)[:2]
+            if math.hypot(dx, dy) > AIR_POINT_EPS:
+                return math.degrees(math.atan2(dx, dy))
+        return None
+
+    def _leg_to(self, st: _Drone, i: int, node: int | None) -> float:
+        """Seconds of the leg to the tree of index i in the drone's mission from ``node``
+        (None: from where it is, a point in the air), as flown: the mission's leg when it
+        starts at the tree before, else from that node with the turn from the drone's
+        heading."""
+        up = st.upload
+        assert up is not None
+        x = up.targets[i]
+        if node == (up.targets[i - 1] + 1 if i else 0):
+            return float(self._legs(st.k, up.targets)[i])
+        if node is None:
+            return float(self.mission.drones[st.k].travel_time(st.point, self.fp[x + 1]))
+        return float(self.mission.route_leg_times(st.k, [node, x + 1], self._heading(st))[0])
 
     def _legs(self, k: int, targets: Sequence[int]) -> np.ndarray:
         """Leg times of the mission base, ``targets``, base as flown (real turns): leg i
@@ -661,7 +694,6 @@ class MissionControl:
         up = st.upload
         if up is None:
             return None
-        tm = self.mission.time_matrix(st.k)
         legs = self._legs(st.k, up.targets)  # as flown: the real turn at each stop
         margin = max(2.0, COMMIT_WALL * self.clock.scale,
                      COMMIT_SLACK * max(self._took[-8:], default=0.0))
@@ -674,9 +706,7 @@ class MissionControl:
             if i >= len(up.targets):
                 return None
             x = up.targets[i]
-            prev = up.targets[i - 1] + 1 if i else 0
-            leg = legs[i] if st.node == prev else tm[st.node, x + 1]
-            done = st.leg_t0 + float(leg) + float(self.tau[x])
+            done = st.leg_t0 + self._leg_to(st, i, st.node) + float(self.tau[x])
         while done - t < margin:
             if i + 1 >= len(up.targets):
                 return None
@@ -969,9 +999,10 @@ class MissionControl:
         while it stays silent), its reports still read. The trees it could still spray
         before its own failsafe takes it home are quarantined (it may have heard the ground
         station up to now, so its failsafe may come ``gcs_failsafe`` after now, in the
-        vehicles' time; it flies on from its last report meanwhile): given to no other drone until it is heard again (its reports then tell
-        what it sprayed, and it is sent home) or nothing else is left to fly. The rest of
-        its trees go to the others at once."""
+        vehicles' time; it flies on from its last report meanwhile): given to no other
+        drone until it is heard again (its reports then tell what it sprayed, and it is sent
+        home) or nothing else is left to fly. The rest of its trees go to the others at
+        once."""
         if st.phase not in ("air", "hold"):
             self.fail(st.k, why)
             return
@@ -1018,14 +1049,7 @@ class MissionControl:
             clock = st.leg_t0
             if i >= len(up.targets):
                 return out
-            x = up.targets[i]
-            prev = up.targets[i - 1] + 1 if i else 0
-            if st.node == prev:
-                first = float(legs[i])
-            elif st.node is not None:
-                first = float(self.mission.route_leg_times(st.k, [st.node, x + 1])[0])
-            else:
-                first = float(self.mission.drones[st.k].travel_time(st.point, self.fp[x + 1]))
+            first = self._leg_to(st, i, st.node)
         t0 = clock
         while i < len(up.targets):
             x = up.targets[i]

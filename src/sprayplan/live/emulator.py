@@ -20,7 +20,8 @@ motion model's RTL time from there (``fleet_view.rtl_time``). The time is spread
 proportion to their length, and every corner is reported reached. A waypoint hold lasts the
 whole seconds ArduCopter keeps (``motion.flown_hold``). Battery: seconds of endurance,
 drained in the air at ``Faults.drain`` per second, reported in percent; it is swapped
-(full again) half the drone's swap time after a landing, standing in for the operator.
+(full again) half the drone's swap time after a landing (or a battery drop on the ground),
+standing in for the operator.
 
 Every event goes out stamped with its exact emulated time: a GLOBAL_POSITION_INT with that
 ``time_boot_ms`` precedes each MISSION_ITEM_REACHED, COMMAND_ACK and mode change, so the
@@ -659,6 +660,8 @@ class EmulatedVehicle:
             if not self.landed:  # what an RTL at once would leave on landing
                 self.after_drop = (f.battery_drop[0], self.battery
                                    - fv.rtl_time(self.mission, self.k, self.pos))
+            elif not self.armed:  # on the ground: the operator swaps it as after a landing
+                self.landed_at = f.battery_drop[0]
             self._text(f.battery_drop[0], ML.MAV_SEVERITY_WARNING, "Battery cell failure")
             self.send_status(f.battery_drop[0])  # the battery monitor reports it at once
         if f.crash_at is not None and not self.crashed and t >= f.crash_at:

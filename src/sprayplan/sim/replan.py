@@ -376,6 +376,36 @@ def _upper_cut(mission: Mission, s: Start, seq: list[int], row: np.ndarray, usab
     return [seq[i] for i in first], [[seq[i] for i in so] for so in sorties]
 
 
+def _fits_one(mission: Mission, s: Start, pool: list[int], idx: np.ndarray,
+              usable0: float) -> bool:
+    """Whether an airborne start can still serve one target of ``pool`` (node ids
+    ``idx + 1``) on its battery: the open sortie to it and home as flown
+    (``flown_works``: the turn from ``s.heading`` at its node, the real turn home), within
+    ``usable0`` seconds and its tank. The matrices' 90° times, less and plus the most a turn
+    saves or adds, settle most targets; the ones between are timed as flown."""
+    tm = mission.time_matrix(s.drone)
+    tau = mission.hold_time
+    row = start_row(mission, s)
+    lim = usable0 * (1 + RTOL) + RTOL
+    cap = fv.dose(mission)[idx] <= s.tank * (1 + RTOL) + RTOL
+    ninety = row[idx + 1] + tau[idx] + tm[idx + 1, 0]
+    if not mission.drones[s.drone].flies_vehicle or s.node is None:
+        # from a point in the air the leg out is straight, and flown_works times it so
+        return bool(((ninety <= lim) & cap).any())
+    at = np.full_like(idx, s.node)
+    home = np.zeros_like(idx)
+    most = _most(mission, s.drone)
+    hi = ninety + (_turn_mask(mission, at, idx + 1) + _turn_mask(mission, idx + 1, home)) * most
+    if ((hi <= lim) & cap).any():
+        return True
+    lo = ninety - mission.turn_savings(s.drone, at, idx + 1) \
+        - mission.turn_savings(s.drone, idx + 1, home)
+    for j in np.flatnonzero((lo <= lim) & cap):
+        if flown_works(mission, s, [pool[int(j)]], [])[0] <= lim:
+            return True
+    return False
+
+
 def _most(mission: Mission, drone: int) -> float:
     """The most a turn adds to a leg's matrix time (180° against 90°), s."""
     d = mission.drones[drone]
@@ -421,11 +451,7 @@ def replan(mission: Mission, t: float, starts: list[Start], pool: list[int], *,
         reach[r] = (trip <= usable * (1 + RTOL) + RTOL) & (dose[idx] <= fv.tank(d) * (1 + RTOL))
         hf = False
         if s.airborne and len(pool) and math.isfinite(s.battery):
-            row = start_row(mission, s)
-            u0 = (s.battery - res) / s.factor
-            first = row[idx + 1] + tau[idx] + tm[idx + 1, 0]
-            ok = (first <= u0 * (1 + RTOL) + RTOL) & (dose[idx] <= s.tank * (1 + RTOL) + RTOL)
-            hf = not bool(ok.any())
+            hf = not _fits_one(mission, s, pool, idx, (s.battery - res) / s.factor)
         home_first.append(hf)
     can = [bool(c) for c in np.atleast_1d(reach.any(axis=0)).tolist()]
     served = [x for x, c in zip(pool, can, strict=True) if c]
