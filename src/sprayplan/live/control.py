@@ -56,7 +56,7 @@ from ._mav import ML
 from .clock import ScaledClock
 from .emulator import COPTER_MODES
 from .feed import LiveFeed
-from .holdup import hold_allowance, leg_index, replan_hold
+from .holdup import hold_allowance, leg_index, replan_hold, taking_off
 from .link import Link, LinkError, upload_verified_all
 from .sorties import Upload, base_sortie
 
@@ -133,6 +133,7 @@ class _Drone:
     pct: int | None = None  # battery percent, as of the message handled
     pct_at: float = 0.0  # vehicle time of that report
     rtl_sent: float = 0.0  # wall time of the last RTL sent to it while lost
+    back: bool = False  # heard again after it was lost
     waiting: float | None = None  # since when it waits at the base for a charged battery
 
 
@@ -249,6 +250,7 @@ class MissionControl:
     def _handle(self, st: _Drone, t: float, msg: Any) -> None:
         kind = msg.get_type()
         up = st.upload
+        st.back = st.back or st.phase == "lost"
         if kind == "GLOBAL_POSITION_INT":
             st.lla = (msg.lat / 1e7, msg.lon / 1e7, msg.alt / 1000.0)
             st.relative_alt = msg.relative_alt / 1000.0
@@ -479,6 +481,10 @@ class MissionControl:
         d = self.mission.drones[st.k]
         i = leg_index(st)
         up = st.upload
+        if taking_off(st):  # it would not be stopped for an upload: home at once
+            self._home(st, t, why + "; taking off: home at once")
+            self._pending.append(f"drone {st.k + 1} low battery")
+            return
         if i is not None and up is not None:
             x = up.targets[i]
             if st.hold is not None or st.arrived is not None:
@@ -892,12 +898,13 @@ class MissionControl:
             except (OSError, ConnectionError) as e:
                 if st.alive:
                     self.fail(st.k, f"link error: {e}")
-            back = st.phase == "lost" and bool(st.link.events)
             while st.link.events:
                 t, msg = st.link.events.popleft()
                 if st.alive:
                     self._handle(st, t, msg)
-            if back and st.alive:  # heard again: what it did is known now; home
+        for st in self.drones:
+            if st.alive and st.back:  # heard again: what it did is known now; home
+                st.back = False
                 self.fail(st.k, "its link came back after it was lost", listening=True)
             elif st.phase == "lost" and time.monotonic() - st.rtl_sent > 0.5:
                 self._send_rtl(st)
@@ -990,6 +997,11 @@ class MissionControl:
             elif silent / self.clock.scale <= 1.0:
                 continue
             if silent > self.opt.link_timeout and st.phase != "lost":
+                try:  # read it once more: the others may just have been read later
+                    if st.link.pump():
+                        continue
+                except (OSError, ConnectionError):
+                    pass
                 self._drain(st)  # what it reported before it went silent counts
                 if st.alive:
                     self._lose(st, f"link silent for {silent:.1f} s")

@@ -50,6 +50,13 @@ def leg_index(st: _Drone) -> int | None:
     return i if i < len(up.targets) else None
 
 
+def taking_off(st: _Drone) -> bool:
+    """On the leg from the base to its first tree: it is not stopped for an upload (a stop
+    in the climb above the base is no point its take-off resumes from as planned)."""
+    return st.phase == "air" and st.node == 0 and st.next_idx == 0 and st.hold is None \
+        and st.arrived is None
+
+
 def hold_allowance(mc: MissionControl) -> float:
     """Vehicle seconds a hold is expected to last (the longest of the recent ones)."""
     return max(mc._holds[-8:], default=3.0)
@@ -187,6 +194,9 @@ def replan_hold(mc: MissionControl, why: str, forced: set[int], wall0: float) ->
         heard = st.link.t.heard
         if heard is None or (mc.clock.now() - heard) / mc.clock.scale > 1.0:
             forced.add(st.k)  # no upload to a drone out of touch: it keeps its mission
+            continue
+        if taking_off(st):
+            forced.add(st.k)  # it keeps its sortie (low on battery it was sent home)
             continue
         if leg_index(st) is not None:
             stop.append(st)
