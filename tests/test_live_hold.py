@@ -118,3 +118,16 @@ def test_low_battery_in_hold_mode_is_decided_on_the_flown_times(plan: Plan) -> N
     assert eps > 0.01  # the two disagree between true_need - eps and true_need + eps
     assert _low_decision(plan, true_need + eps) == "after"
     assert _low_decision(plan, true_need - eps) == "rtl"
+
+
+def test_a_crash_near_the_ground_away_from_the_base_is_no_landing(plan: Plan) -> None:
+    """Drone 3 is disarmed far from the base, under ``landed_alt`` (set above any height
+    it flies): that is a crash, not a landing; its trees go to the others."""
+    from sprayplan.live.control import FlyOptions
+
+    assert FlyOptions().landed_alt == 1.0
+    mc, vs, h = _fly(plan, [Faults(), Faults(), Faults(crash_at=40.0)], landed_alt=100.0)
+    assert 2 in mc.failed and not any(e["type"] == "landed" and e["drone"] == 2
+                                      and e["t"] < 60.0 for e in mc.log)
+    assert any(e["type"] == "fail" and "from the base" in e["message"] for e in mc.log)
+    _assert_every_tree_once(plan, mc, vs, h)

@@ -70,10 +70,12 @@ COMMIT_SLACK = 2.0  # times the slowest recent in-flight upload, in vehicle seco
 class FlyOptions:
     """How ``fly`` runs (times in seconds of the controller's clock).
 
-    auto: arm and start without asking. link_timeout: silence that fails a drone.
-    home_tolerance: metres between a vehicle's home and the plan's base. retries: uploads
-    tried before a drone is left out. budget / rounds: the re-planner's. landed_alt: metres
-    above home under which a disarm is a landing, not a crash.
+    auto: arm and start without asking. link_timeout: silence that takes a drone in the
+    air for lost (by the other vehicles' clocks when any is heard). home_tolerance: metres
+    between a vehicle's home and the plan's base. retries: uploads tried before a drone is
+    left out. budget / rounds: the re-planner's. landed_alt: metres above home under which
+    a disarm within ``home_tolerance`` of the base is a landing, not a crash. gcs_failsafe:
+    see the field.
     """
 
     auto: bool = False
@@ -322,8 +324,12 @@ class MissionControl:
                 st.phase, st.home_eta = "home", t + fv.rtl_time(self.mission, st.k, p)
             if not armed and st.phase in ("air", "home", "hold", "lost"):
                 rel = st.relative_alt
-                if rel is not None and rel < self.opt.landed_alt:
+                off = float(np.hypot(*(self._position(st) - self.fp[0])[:2]))
+                if rel is not None and rel < self.opt.landed_alt \
+                        and off <= self.opt.home_tolerance:
                     self._landed(st, t)
+                elif rel is not None and rel < self.opt.landed_alt:
+                    self.fail(st.k, f"disarmed on the ground {off:.1f} m from the base", t)
                 else:
                     self.fail(st.k, f"disarmed in the air ({rel:.1f} m above home)"
                               if rel is not None else "disarmed in the air", t)
