@@ -215,6 +215,11 @@ def test_cli_needs_a_connection_per_drone(plan: Plan, tmp_path: Path,
     assert main(["fly", str(f), "--vehicle", "1=udp:127.0.0.1:20001"]) == 2
     err = capsys.readouterr().err
     assert "no connection for drone(s) 2, 3" in err and "Traceback" not in err
+    conns = [f"{k}=udp:127.0.0.1:{20001 + k}" for k in (1, 2, 3)]
+    args = ["fly", str(f), *(x for c in conns for x in ("--vehicle", c))]
+    assert main([*args, "--gcs-failsafe", "-1"]) == 2
+    err = capsys.readouterr().err
+    assert "gcs failsafe must be >= 0" in err and "Traceback" not in err
 
 
 def test_cli_flies_against_the_emulator(plan: Plan, tmp_path: Path,
@@ -225,7 +230,7 @@ def test_cli_flies_against_the_emulator(plan: Plan, tmp_path: Path,
     ports = _ports(m.m)
     faults = [Faults(crash_at=50.0 if k == 0 else None) for k in range(m.m)]
     args = ["fly", str(f), "--auto", "--time-scale", str(SCALE), "--out", str(tmp_path),
-            "--link-timeout", "30"]
+            "--link-timeout", "30", "--gcs-failsafe", "3"]
     for k, p in enumerate(ports):
         args += ["--vehicle", f"{k + 1}=udp:127.0.0.1:{p}"]
     with EmulatorProcess(m, ports, clock, faults):

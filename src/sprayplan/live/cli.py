@@ -66,6 +66,10 @@ def add_parser(sub: Any, number: Any) -> None:
                    help="arm and start without asking (default: ask the operator each time)")
     p.add_argument("--link-timeout", type=number, default=5.0,
                    help="seconds of silence after which a drone counts as lost (default 5)")
+    p.add_argument("--gcs-failsafe", type=number, default=5.0,
+                   help="seconds a vehicle that lost its link flies on before its own failsafe "
+                   "takes it home (FS_GCS_TIMEOUT; default 5; inf: none): the trees it could "
+                   "spray meanwhile go to no other drone until its fate is known")
     p.add_argument("--home-tolerance", type=number, default=5.0,
                    help="metres a vehicle's home may lie from the plan's base (default 5)")
     p.add_argument("--time-scale", type=number, default=1.0,
@@ -128,13 +132,15 @@ def cmd_fly(args: argparse.Namespace) -> int:
         if not getattr(args, name) > 0:
             raise InputError(f"{name.replace('_', ' ')} must be > 0",
                              field=Option(name))
+    if not args.gcs_failsafe >= 0:
+        raise InputError("gcs failsafe must be >= 0", field=Option("gcs_failsafe"))
     export = ExportOptions(frame=args.frame, sprayer=args.sprayer, servo=args.servo,
                            pwm_on=args.pwm_on, pwm_off=args.pwm_off,
                            takeoff_clearance=args.takeoff_clearance,
                            crown_radius=args.crown_radius, crown_margin=args.crown_margin)
     opts = FlyOptions(auto=args.auto, link_timeout=args.link_timeout,
                       home_tolerance=args.home_tolerance, budget=args.budget, seed=args.seed,
-                      upload=args.upload)
+                      upload=args.upload, gcs_failsafe=args.gcs_failsafe)
 
     def confirm(k: int, up: Any) -> bool:
         print(f"drone {k + 1}: mission of {len(up.targets)} trees uploaded and verified. "
