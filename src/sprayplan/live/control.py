@@ -9,8 +9,11 @@ simulator's ``Segment``), and takes decisions, each logged with its reason:
   confirmation or with ``auto``, is it armed and started (MAV_CMD_MISSION_START). A refused
   or mismatched upload never arms: after ``retries`` attempts the drone is left out and
   its trees re-planned;
-- **failure**: a link silent beyond ``link_timeout``, a disarm in the air (crash), or the
-  operator's ``fail k`` → the drone's unsprayed trees go to the others (re-plan);
+- **failure**: a disarm in the air (crash), or the operator's ``fail k`` → the drone's
+  unsprayed trees go to the others (re-plan); a link silent beyond ``link_timeout`` (by
+  the other vehicles' clocks) makes the drone *lost*: out of the plan and sent home, its
+  reports still read, and the trees it could still spray before its own failsafe
+  (``gcs_failsafe``) quarantined until its fate is known (``_lose``);
 - **battery**: a drone whose measured battery is below what the rest of its sortie needs
   under the motion model plus its reserve is sent home (RTL) and the plan is redone;
 - **re-plan** (sim/replan.py, open starts): by default (``upload="splice"``, which measured
