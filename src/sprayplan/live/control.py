@@ -9,8 +9,11 @@ simulator's ``Segment``), and takes decisions, each logged with its reason:
   confirmation or with ``auto``, is it armed and started (MAV_CMD_MISSION_START). A refused
   or mismatched upload never arms: after ``retries`` attempts the drone is left out and
   its trees re-planned;
-- **failure**: a link silent beyond ``link_timeout``, a disarm in the air (crash), or the
-  operator's ``fail k`` → the drone's unsprayed trees go to the others (re-plan);
+- **failure**: a disarm in the air (crash), or the operator's ``fail k`` → the drone's
+  unsprayed trees go to the others (re-plan); a link silent beyond ``link_timeout`` (by
+  the other vehicles' clocks) makes the drone *lost*: out of the plan and sent home, its
+  reports still read, and the trees it could still spray before its own failsafe
+  (``gcs_failsafe``) quarantined until its fate is known (``_lose``);
 - **battery**: a drone whose measured battery is below what the rest of its sortie needs
   under the motion model plus its reserve is sent home (RTL) and the plan is redone;
 - **re-plan** (sim/replan.py, open starts): by default (``upload="splice"``, which measured
@@ -49,13 +52,14 @@ from ..export.items import ExportOptions
 from ..mission import Mission
 from ..plan import Plan
 from ..sim import fleet_view as fv
+from ..sim.check import AIR_POINT_EPS
 from ..sim.engine import History, ReplanRecord, Segment, Spray
 from ..sim.replan import Start, replan
 from ._mav import ML
 from .clock import ScaledClock
 from .emulator import COPTER_MODES
 from .feed import LiveFeed
-from .holdup import hold_allowance, leg_index, replan_hold
+from .holdup import hold_allowance, leg_index, replan_hold, taking_off
 from .link import Link, LinkError, upload_verified_all
 from .sorties import Upload, base_sortie
 
@@ -69,10 +73,12 @@ COMMIT_SLACK = 2.0  # times the slowest recent in-flight upload, in vehicle seco
 class FlyOptions:
     """How ``fly`` runs (times in seconds of the controller's clock).
 
-    auto: arm and start without asking. link_timeout: silence that fails a drone.
-    home_tolerance: metres between a vehicle's home and the plan's base. retries: uploads
-    tried before a drone is left out. budget / rounds: the re-planner's. landed_alt: metres
-    above home under which a disarm is a landing, not a crash.
+    auto: arm and start without asking. link_timeout: silence that takes a drone in the
+    air for lost (by the other vehicles' clocks when any is heard). home_tolerance: metres
+    between a vehicle's home and the plan's base. retries: uploads tried before a drone is
+    left out. budget / rounds: the re-planner's. landed_alt: metres above home under which
+    a disarm within ``home_tolerance`` of the base is a landing, not a crash. gcs_failsafe:
+    see the field.
     """
 
     auto: bool = False
@@ -86,10 +92,15 @@ class FlyOptions:
     connect_timeout: float = 10.0
     max_time: float = math.inf  # give up after this long (controller seconds)
     upload: str = "splice"  # in flight: "splice" (see module doc) or "hold" (stop, upload, resume)
+    # seconds a vehicle that lost its link flies on before its own failsafe takes it home
+    # (ArduCopter FS_GCS_ENABLE 1, FS_GCS_TIMEOUT); inf: no failsafe, it flies its mission out
+    gcs_failsafe: float = 5.0
 
     def __post_init__(self) -> None:
         if self.upload not in ("hold", "splice"):
             raise ValueError(f"upload must be 'hold' or 'splice', got {self.upload!r}")
+        if not self.gcs_failsafe >= 0:
+            raise ValueError("gcs_failsafe must be >= 0")
         for name in ("link_timeout", "home_tolerance", "budget", "connect_timeout"):
             if not getattr(self, name) > 0:
                 raise ValueError(f"{name} must be > 0")
@@ -101,7 +112,9 @@ class _Drone:
     link: Link
     queue: list[list[int]]
     alive: bool = True
-    phase: str = "ground"  # ground, air (on a sortie), hold (stopped for an upload), home (RTL), failed
+    # ground, air (on a sortie), hold (stopped for an upload), home (RTL), lost (silent in
+    # the air: out of the plan, its reports still read), failed
+    phase: str = "ground"
     upload: Upload | None = None
     node: int | None = 0  # where the current leg began (None: a point in the air)
     point: np.ndarray = field(default_factory=lambda: np.zeros(3))
@@ -124,6 +137,9 @@ class _Drone:
     relative_alt: float | None = None
     pct: int | None = None  # battery percent, as of the message handled
     pct_at: float = 0.0  # vehicle time of that report
+    rtl_sent: float = 0.0  # wall time of the last RTL sent to it while lost
+    back: bool = False  # heard again after it was lost
+    waiting: float | None = None  # since when it waits at the base for a charged battery
 
 
 class MissionControl:
@@ -177,6 +193,9 @@ class MissionControl:
         self._took: list[float] = []  # vehicle seconds from decision to accepted upload
         self._holds: list[float] = []  # vehicle seconds each hold lasted
         self.mode_rtts: list[float] = []  # wall seconds from a BRAKE sent to its ack
+        # drone -> trees a lost drone could still spray before its failsafe: given to no one
+        # until its fate is known (heard again, or nothing else is left to fly)
+        self.quarantine: dict[int, set[int]] = {}
 
     # record ---------------------------------------------------------------------------
     def note(self, t: float, kind: str, drone: int | None, message: str, **extra: Any) -> None:
@@ -226,7 +245,7 @@ class MissionControl:
             # it stays at the spray point: what comes next starts at that node
             st.node, st.point, st.leg_t0 = x + 1, self.fp[x + 1].copy(), max(t, t_arr)
             return st.point.copy()
-        if st.phase in ("air", "home"):
+        if st.phase in ("air", "home", "lost"):
             self._seg(st, "fly", st.leg_t0, max(t, st.leg_t0), st.point, p, st.node, None,
                       rtl=st.phase == "home")
         st.node, st.point, st.leg_t0 = None, p, t
@@ -236,6 +255,7 @@ class MissionControl:
     def _handle(self, st: _Drone, t: float, msg: Any) -> None:
         kind = msg.get_type()
         up = st.upload
+        st.back = st.back or st.phase == "lost"
         if kind == "GLOBAL_POSITION_INT":
             st.lla = (msg.lat / 1e7, msg.lon / 1e7, msg.alt / 1000.0)
             st.relative_alt = msg.relative_alt / 1000.0
@@ -247,7 +267,7 @@ class MissionControl:
             st.pct, st.pct_at = int(msg.battery_remaining), t
         if t < st.since and kind != "GLOBAL_POSITION_INT" and kind != "SERVO_OUTPUT_RAW":
             return  # queued before its last start: already acted on, or stale
-        if kind == "MISSION_ITEM_REACHED" and up is not None and st.phase == "air":
+        if kind == "MISSION_ITEM_REACHED" and up is not None and st.phase in ("air", "lost"):
             seq = int(msg.seq)
             if seq in up.arrive:
                 x = up.targets[up.arrive.index(seq)]
@@ -282,6 +302,7 @@ class MissionControl:
                     self.doubled.append(sp)
                 else:
                     self.sprays[x] = sp
+                self.quarantine.get(st.k, set()).discard(x)
                 for o in self.drones:  # a race lost to a late upload: it must not spray it too
                     if o is not st and o.alive and o.phase == "air" and self._conflict(o) \
                             is not None:
@@ -301,10 +322,17 @@ class MissionControl:
                 st.leg_t0 = t
         elif kind == "HEARTBEAT" and msg.type != ML.MAV_TYPE_GCS:
             armed = bool(msg.base_mode & ML.MAV_MODE_FLAG_SAFETY_ARMED)
-            if not armed and st.phase in ("air", "home", "hold"):
+            if armed and st.phase == "lost" and int(msg.custom_mode) == COPTER_MODES["RTL"]:
+                p = self._cut(st, t)  # it took the RTL sent while it was silent: homing
+                st.phase, st.home_eta = "home", t + fv.rtl_time(self.mission, st.k, p)
+            if not armed and st.phase in ("air", "home", "hold", "lost"):
                 rel = st.relative_alt
-                if rel is not None and rel < self.opt.landed_alt:
+                off = float(np.hypot(*(self._position(st) - self.fp[0])[:2]))
+                if rel is not None and rel < self.opt.landed_alt \
+                        and off <= self.opt.home_tolerance:
                     self._landed(st, t)
+                elif rel is not None and rel < self.opt.landed_alt:
+                    self.fail(st.k, f"disarmed on the ground {off:.1f} m from the base", t)
                 else:
                     self.fail(st.k, f"disarmed in the air ({rel:.1f} m above home)"
                               if rel is not None else "disarmed in the air", t)
@@ -366,6 +394,7 @@ class MissionControl:
             self._cut(st, t)
         st.alive, st.phase = False, "failed"
         st.queue = []
+        self.quarantine.pop(k, None)  # its fate is known: what it did not spray is free
         self.failed[k] = t
         self.note(t, "fail", k, f"drone {k + 1} out: {why}; its trees go to the others")
         self._pending.append(f"drone {k + 1} failed")
@@ -461,19 +490,21 @@ class MissionControl:
         d = self.mission.drones[st.k]
         i = leg_index(st)
         up = st.upload
+        if taking_off(st):  # it would not be stopped for an upload: home at once
+            self._home(st, t, why + "; taking off: home at once")
+            self._pending.append(f"drone {st.k + 1} low battery")
+            return
         if i is not None and up is not None:
             x = up.targets[i]
-            tm = self.mission.time_matrix(st.k)
             if st.hold is not None or st.arrived is not None:
                 y, t_arr = (st.hold[0], st.hold[2]) if st.hold is not None \
                     else st.arrived  # type: ignore[misc]
-                done = t_arr + float(self.tau[y]) + float(tm[y + 1, x + 1])
-            elif st.node is not None:
-                done = st.leg_t0 + float(tm[st.node, x + 1])
+                done = t_arr + float(self.tau[y]) + self._leg_to(st, i, y + 1)
             else:
-                done = st.leg_t0 + float(d.travel_time(st.point, self.fp[x + 1]))
+                done = st.leg_t0 + self._leg_to(st, i, st.node)
             done += float(self.tau[x])
-            if have >= (done - t) + hold_allowance(self) + float(tm[x + 1, 0]) + fv.reserve(d):
+            home = float(self._legs(st.k, up.targets[:i + 1])[-1])  # as flown: its real turn
+            if have >= (done - t) + hold_allowance(self) + home + fv.reserve(d):
                 self._low[st.k] = i
                 self.note(t, "battery", st.k, f"drone {st.k + 1}: {why}; it goes home after "
                           f"{self.mission.label(x)}")
@@ -577,7 +608,14 @@ class MissionControl:
         need = self._sortie_time(st.k, targets) + fv.reserve(d)
         if pct is not None and math.isfinite(fv.endurance(d)) \
                 and (pct + 1) / 100.0 * fv.endurance(d) < need:
-            return  # wait for a charged battery
+            # wait for a charged battery, but not for ever: its trees go to the others
+            st.waiting = now if st.waiting is None else st.waiting
+            if now - st.waiting > 2.0 * fv.swap_time(d) + 10.0:
+                self.fail(st.k, f"battery {pct}% is short of the {need:.0f} s its next sortie "
+                          f"and the reserve need, and was not charged within "
+                          f"{now - st.waiting:.0f} s", now)
+            return
+        st.waiting = None
         try:
             up = base_sortie(self.mission, st.k, targets, self.export)
         except InfeasibleError as e:
@@ -603,6 +641,33 @@ class MissionControl:
         st.since, st.next_idx = t, 0
         self.note(t, "launch", st.k, f"drone {st.k + 1} armed and started: sortie of "
                   f"{len(targets)} trees, {self._sortie_time(st.k, targets):.0f} s planned")
+
+    def _heading(self, st: _Drone) -> float | None:
+        """The heading of the drone's last horizontal move (degrees from north), as its
+        flight controller keeps it; None when it has made none since its take-off."""
+        for sg in reversed(st.segments):
+            if sg.kind == "swap":
+                return None
+            if sg.kind != "fly":
+                continue
+            dx, dy = (sg.p1 - sg.p0)[:2]
+            if math.hypot(dx, dy) > AIR_POINT_EPS:
+                return math.degrees(math.atan2(dx, dy))
+        return None
+
+    def _leg_to(self, st: _Drone, i: int, node: int | None) -> float:
+        """Seconds of the leg to the tree of index i in the drone's mission from ``node``
+        (None: from where it is, a point in the air), as flown: the mission's leg when it
+        starts at the tree before, else from that node with the turn from the drone's
+        heading."""
+        up = st.upload
+        assert up is not None
+        x = up.targets[i]
+        if node == (up.targets[i - 1] + 1 if i else 0):
+            return float(self._legs(st.k, up.targets)[i])
+        if node is None:
+            return float(self.mission.drones[st.k].travel_time(st.point, self.fp[x + 1]))
+        return float(self.mission.route_leg_times(st.k, [node, x + 1], self._heading(st))[0])
 
     def _legs(self, k: int, targets: Sequence[int]) -> np.ndarray:
         """Leg times of the mission base, ``targets``, base as flown (real turns): leg i
@@ -644,7 +709,6 @@ class MissionControl:
         up = st.upload
         if up is None:
             return None
-        tm = self.mission.time_matrix(st.k)
         legs = self._legs(st.k, up.targets)  # as flown: the real turn at each stop
         margin = max(2.0, COMMIT_WALL * self.clock.scale,
                      COMMIT_SLACK * max(self._took[-8:], default=0.0))
@@ -657,9 +721,7 @@ class MissionControl:
             if i >= len(up.targets):
                 return None
             x = up.targets[i]
-            prev = up.targets[i - 1] + 1 if i else 0
-            leg = legs[i] if st.node == prev else tm[st.node, x + 1]
-            done = st.leg_t0 + float(leg) + float(self.tau[x])
+            done = st.leg_t0 + self._leg_to(st, i, st.node) + float(self.tau[x])
         while done - t < margin:
             if i + 1 >= len(up.targets):
                 return None
@@ -690,9 +752,9 @@ class MissionControl:
         starts: list[Start] = []
         keep: dict[int, tuple[list[int], int]] = {}  # drone -> (targets kept, index of the last)
         lows: set[int] = set()  # drones that go home after what they keep
-        busy: set[int] = set()
+        busy: set[int] = set().union(*self.quarantine.values())
         for st in self.drones:
-            if not st.alive:
+            if not st.alive or st.phase == "lost":
                 continue
             d = m.drones[st.k]
             e, c = fv.endurance(d), fv.tank(d)
@@ -849,6 +911,12 @@ class MissionControl:
                 t, msg = st.link.events.popleft()
                 if st.alive:
                     self._handle(st, t, msg)
+        for st in self.drones:
+            if st.alive and st.back:  # heard again: what it did is known now; home
+                st.back = False
+                self.fail(st.k, "its link came back after it was lost", listening=True)
+            elif st.phase == "lost" and time.monotonic() - st.rtl_sent > 0.5:
+                self._send_rtl(st)
 
     def prepare(self) -> None:
         """What every re-plan needs, done before the flight so that no decision waits for
@@ -927,21 +995,102 @@ class MissionControl:
     def _check_links(self, now: float) -> None:
         """A drone is lost when silent beyond the timeout by the controller's clock and,
         when other drones are heard, by theirs too (so a stalled ground station, which then
-        reads everyone's backlog, takes no one for lost)."""
+        reads everyone's backlog, takes no one for lost); with no other drone heard, also
+        for more than a second of wall time (a stall of the ground station is no silence)."""
         heard = [s for s in self.drones if s.alive and s.link.t.heard is not None]
         for st in heard:
             silent = now - float(st.link.t.heard)  # type: ignore[arg-type]
             others = [o.link.vehicle_time() for o in heard if o is not st]
             if others:
                 silent = min(silent, max(others) - st.link.vehicle_time())
-            if silent > self.opt.link_timeout:
+            elif silent / self.clock.scale <= 1.0:
+                continue
+            if silent > self.opt.link_timeout and st.phase != "lost":
+                try:  # read it once more: the others may just have been read later
+                    if st.link.pump():
+                        continue
+                except (OSError, ConnectionError):
+                    pass
                 self._drain(st)  # what it reported before it went silent counts
                 if st.alive:
-                    self.fail(st.k, f"link silent for {silent:.1f} s")
+                    self._lose(st, f"link silent for {silent:.1f} s")
+
+    def _lose(self, st: _Drone, why: str) -> None:
+        """A drone in the air gone silent: out of the plan, told to come home (RTL, resent
+        while it stays silent), its reports still read. The trees it could still spray
+        before its own failsafe takes it home are quarantined (it may have heard the ground
+        station up to now, so its failsafe may come ``gcs_failsafe`` after now, in the
+        vehicles' time; it flies on from its last report meanwhile): given to no other
+        drone until it is heard again (its reports then tell what it sprayed, and it is sent
+        home) or nothing else is left to fly. The rest of its trees go to the others at
+        once."""
+        if st.phase not in ("air", "hold"):
+            self.fail(st.k, why)
+            return
+        t = st.link.vehicle_time()
+        self._send_rtl(st)
+        now = max([self.clock.now()] + [o.link.vehicle_time() for o in self.drones])
+        held = self._reachable(st, now + self.opt.gcs_failsafe)
+        self.quarantine[st.k] = set(held)
+        if st.phase == "hold":  # at rest: its record goes on from there
+            self._cut(st, t)
+        st.phase, st.queue = "lost", []
+        self.note(t, "lost", st.k, f"drone {st.k + 1} lost: {why}; sent home (RTL); "
+                  + (f"{', '.join(self.mission.label(x) for x in held)} it could still spray "
+                     "before its failsafe stay its own until it is heard again or nothing "
+                     "else is left" if held else "it can spray no tree before its failsafe")
+                  + "; its other trees go to the others")
+        self._pending.append(f"drone {st.k + 1} lost")
+
+    def _send_rtl(self, st: _Drone) -> None:
+        st.rtl_sent = time.monotonic()
+        try:  # home, sprayer off, should the vehicle still be listening
+            st.link.send_command(ML.MAV_CMD_DO_SET_MODE, ML.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED,
+                                 COPTER_MODES["RTL"])
+        except OSError:
+            pass
+
+    def _reachable(self, st: _Drone, t_end: float) -> list[int]:
+        """The unsprayed trees of a drone's mission it could begin to spray by ``t_end``
+        from its last reported state, on route leg times 20 % faster than the model's."""
+        up = st.upload
+        if up is None:
+            return []
+        legs = self._legs(st.k, up.targets)
+        out: list[int] = []
+        if st.hold is not None or st.arrived is not None:
+            x, t_arr = (st.hold[0], st.hold[2]) if st.hold is not None \
+                else st.arrived  # type: ignore[misc]
+            i = up.targets.index(x)
+            out.append(x)
+            clock, i = t_arr + float(self.tau[x]), i + 1
+            first = float(legs[i]) if i < len(up.targets) else 0.0
+        else:
+            i = st.next_idx
+            clock = st.leg_t0
+            if i >= len(up.targets):
+                return out
+            first = self._leg_to(st, i, st.node)
+        t0 = clock
+        while i < len(up.targets):
+            x = up.targets[i]
+            arrive = clock + first
+            if t0 + 0.8 * (arrive - t0) > t_end:
+                break
+            out.append(x)
+            clock = arrive + float(self.tau[x])
+            i += 1
+            first = float(legs[i]) if i < len(up.targets) else 0.0
+        return [x for x in out if x not in self.sprays]
 
     def _done(self) -> bool:
-        alive = [s for s in self.drones if s.alive]
-        return all(s.phase == "ground" and not s.queue for s in alive)
+        alive = [s for s in self.drones if s.alive and s.phase != "lost"]
+        if not all(s.phase == "ground" and not s.queue for s in alive):
+            return False
+        lost = [s for s in self.drones if s.alive and s.phase == "lost"]
+        for st in lost:  # nothing else left to fly: the quarantined trees go to the others
+            self.fail(st.k, "never heard again")
+        return not lost
 
     def run(self) -> History:
         """Fly until every drone left is on the ground with nothing more to fly."""

@@ -50,6 +50,13 @@ def leg_index(st: _Drone) -> int | None:
     return i if i < len(up.targets) else None
 
 
+def taking_off(st: _Drone) -> bool:
+    """On the leg from the base to its first tree: it is not stopped for an upload (a stop
+    in the climb above the base is no point its take-off resumes from as planned)."""
+    return st.phase == "air" and st.node == 0 and st.next_idx == 0 and st.hold is None \
+        and st.arrived is None
+
+
 def hold_allowance(mc: MissionControl) -> float:
     """Vehicle seconds a hold is expected to last (the longest of the recent ones)."""
     return max(mc._holds[-8:], default=3.0)
@@ -118,15 +125,21 @@ def stop_all(mc: MissionControl, drones: list[_Drone]) -> list[_Drone]:
                     waiting.pop(st.k, None)
                     continue
                 late_v = st.link.vehicle_time() - t_start[st.k] > HOLD_VEHICLE_TIMEOUT
-                silent = mc.clock.now() - c0 > HOLD_VEHICLE_TIMEOUT  # by the clock: no reports
+                # silence by the other vehicles' clocks (all links were just read, so a
+                # loaded ground station takes no one for silent); by ours when none is heard
+                others = [o.link.vehicle_time() for o in mc.drones
+                          if o.alive and o is not st and o.link.t.heard is not None]
+                gap = max(others) - st.link.vehicle_time() if others else mc.clock.now() - c0
+                silent = gap > min(mc.opt.link_timeout, HOLD_VEHICLE_TIMEOUT) and (
+                    bool(others) or gap / mc.clock.scale > 1.0)
                 if st.k in waiting and (late_v or silent):
                     waiting.pop(st.k, None)
                     if late_v:
                         mc._home(st, st.link.vehicle_time(), "no stop (BRAKE) within "
                                  f"{HOLD_VEHICLE_TIMEOUT:g} s")
                     else:
-                        mc.fail(st.k, f"silent for {HOLD_VEHICLE_TIMEOUT:g} s while it was to "
-                                "stop")
+                        mc._drain(st)
+                        mc._lose(st, f"silent for {gap:.1f} s while it was to stop")
     finally:
         mc._draining = False
     return [st for st in held if st.alive and st.phase == "hold"]
@@ -177,10 +190,13 @@ def replan_hold(mc: MissionControl, why: str, forced: set[int], wall0: float) ->
     stop: list[_Drone] = []
     for st in mc.drones:
         if not st.alive or st.phase != "air" or st.k in forced:
-            continue
+            continue  # (a lost drone is out of the plan: never stopped)
         heard = st.link.t.heard
         if heard is None or (mc.clock.now() - heard) / mc.clock.scale > 1.0:
             forced.add(st.k)  # no upload to a drone out of touch: it keeps its mission
+            continue
+        if taking_off(st):
+            forced.add(st.k)  # it keeps its sortie (low on battery it was sent home)
             continue
         if leg_index(st) is not None:
             stop.append(st)
@@ -192,9 +208,9 @@ def replan_hold(mc: MissionControl, why: str, forced: set[int], wall0: float) ->
     starts: list[Start] = []
     keep: dict[int, list[int]] = {}
     lows: set[int] = set()
-    busy: set[int] = set()
+    busy: set[int] = set().union(*mc.quarantine.values())
     for st in mc.drones:
-        if not st.alive:
+        if not st.alive or st.phase == "lost":
             continue
         d = m.drones[st.k]
         e, c = fv.endurance(d), fv.tank(d)
