@@ -77,7 +77,9 @@ def add_parser(sub: Any, number: Any) -> None:
                    "(for a sped-up emulator; 1 for real vehicles)")
     p.add_argument("--budget", type=number, default=0.1,
                    help="in-flight re-plan budget, s (default 0.1)")
-    p.add_argument("--seed", type=int, default=0, help="re-plan seed")
+    from ..cli import seed_arg
+
+    p.add_argument("--seed", type=seed_arg, default=0, help="re-plan seed")
     p.add_argument("--upload", choices=("splice", "hold"), default="splice",
                    help="new missions in flight: splice (uploaded while it flies, changing "
                         "only later items; default) or hold (stop, upload, resume)")
