@@ -58,11 +58,12 @@ def _simulator() -> None:
 
 
 def warm_up(method: str | None = None, *, heights: bool = False, simulator: bool = False,
-            announce: Callable[[], None] | None = None) -> None:
+            legs: bool = False, announce: Callable[[], None] | None = None) -> None:
     """Compile (or load from numba's cache) what a run needs, once per process: the
     kernels of ``method``, of the flight-height model when ``heights`` and of the
-    re-planner when ``simulator``. ``announce()`` is called, from a timer thread, if this
-    takes longer than loading cached kernels would."""
+    re-planner when ``simulator``, and the vehicle leg times with any of them or ``legs``.
+    ``announce()`` is called, from a timer thread, if this takes longer than loading cached
+    kernels would."""
     from .solvers import warm_up as warm_method
 
     todo: list[tuple[str, Callable[[], None]]] = []
@@ -72,7 +73,7 @@ def warm_up(method: str | None = None, *, heights: bool = False, simulator: bool
         todo.append(("heights", _heights))
     if simulator:
         todo.append(("simulator", _simulator))
-    if todo:
+    if todo or legs:
         todo.append(("vehicle legs", _vehicle_legs))
     todo = [(k, f) for k, f in todo if k not in _DONE]
     if not todo:

@@ -205,7 +205,8 @@ def solve(
 
     mod = _module(method)
     # compile first (once per process), so that the limit counts only this mission's work
-    warm_up_all(mod.NAME, heights=mission.heights is not None)
+    warm_up(method)
+    warm_up_all(heights=mission.heights is not None, legs=mission.motion == "vehicle")
     t0 = time.perf_counter()
     mission.check_feasible()  # it builds the leg times
     if not (mod.SORTIES == "search" and (large_field(mission) or large_mixed(mission))):
