@@ -39,7 +39,7 @@ def balanced(sol: Any, m: int, swap: float, limit: float, tank: float, dose: np.
     mine = [[routes[i] for i in g] for g in groups]
     for _ in range(max_moves):
         top = int(np.argmax(load))
-        cands = np.asarray([t for r in mine[top] for t in _members(sol, r)], dtype=np.int64)
+        cands = np.asarray([t for r in mine[top] for t in members(sol, r)], dtype=np.int64)
         if cands.size == 0:
             break
         span, u, a, b = best_relocation(cands, top, drone_of, load, n, sol.succ, sol.pred,
@@ -57,11 +57,12 @@ def balanced(sol: Any, m: int, swap: float, limit: float, tank: float, dose: np.
             rebuild(x, n, *sol.arrays(), dose, near, ncost, base, xy, delay, home)
         load[top] += sol.rwork[r] - before[0]
         load[drone_of[rv]] += sol.rwork[rv] - before[1]
-    per_drone = [[_members(sol, r) for r in rs if sol.rsize[r]] for rs in mine]
+    per_drone = [[members(sol, r) for r in rs if sol.rsize[r]] for rs in mine]
     return float(load.max()), per_drone
 
 
-def _members(sol: Any, r: int) -> list[int]:
+def members(sol: Any, r: int) -> list[int]:
+    """Targets of sortie r in flight order."""
     d = sol.n + r
     x, out = int(sol.succ[d]), []
     while x != d:

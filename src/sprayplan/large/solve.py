@@ -38,7 +38,7 @@ from ..solvers.base import Progress, ProgressEvent, Result, Stop
 from ..sorties.repair import fit_true_times
 from ..sorties.schedule import assign, loads
 from ..stop import seconds_left
-from .balance import balanced
+from .balance import balanced, members
 from .costs import SparseCosts, sparse_costs
 from .strips import row_direction, strip_order
 
@@ -297,16 +297,6 @@ def known_legs(tour: np.ndarray, near: np.ndarray, ncost: np.ndarray) -> np.ndar
     back = near[b] == a[:, None]
     rows = np.flatnonzero(back.any(axis=1) & ~hit.any(axis=1))
     out[rows] = ncost[b[rows], back[rows].argmax(axis=1)]
-    return out
-
-
-def members(sol: Sortied, r: int) -> list[int]:
-    """Targets of sortie r in flight order."""
-    d = sol.n + r
-    x, out = int(sol.succ[d]), []
-    while x != d:
-        out.append(x)
-        x = int(sol.succ[x])
     return out
 
 
