@@ -45,6 +45,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from .._kernels.insert import ruin_recreate
 from .._kernels.local_search import local_search, local_search_active, local_search_near
 from .._kernels.oropt import or_opt_route
 from .._kernels.route_tsp import near_lists, sub_matrix, tsp_ils
@@ -413,41 +414,6 @@ class _Search:
         bounds = np.concatenate([[0], np.cumsum([len(t) for t in ind.routes])]).astype(np.int64)
         return load_routes(self.cost, giant.astype(np.int64), bounds, self.m)
 
-    def _insert(self, arr: tuple[np.ndarray, ...], x: int, ref: float, near: bool = True) -> bool:
-        """Cheapest insertion of x that keeps its route within ``ref`` (else the one that
-        ends shortest), next to one of x's neighbours or, failing that, anywhere."""
-        routes, lens, pre, rcost, route_of, pos = arr
-        cost = self.cost
-        vs = self.neigh[x] if near else self.neigh[x, :0]
-        vs = vs[route_of[vs] >= 0]
-        if len(vs):
-            rv, pv = route_of[vs], pos[vs]
-            ra = np.concatenate([rv, rv])
-            pa = np.concatenate([pv - 1, pv])  # insert between positions pa and pa + 1
-        else:
-            ra = np.repeat(np.arange(self.m), lens + 1)
-            pa = np.concatenate([np.arange(k + 1) for k in lens])
-        a = routes[ra, pa]
-        b = routes[ra, pa + 1]
-        delta = cost[a, x] + cost[x, b] - cost[a, b]
-        new = rcost[ra] + delta
-        ok = new <= self.limit
-        if not ok.any():
-            # no neighbour position fits the endurance: try them all
-            return self._insert(arr, x, ref, near=False) if len(vs) else False
-        score = np.where(new <= ref, delta, np.inf)
-        if not np.isfinite(score[ok]).any():
-            score = new
-        score = np.where(ok, score, np.inf)
-        k = int(np.argmin(score))
-        r, q = int(ra[k]), int(pa[k])
-        ln = int(lens[r])
-        routes[r, q + 2 : ln + 3] = routes[r, q + 1 : ln + 2].copy()
-        routes[r, q + 1] = x
-        lens[r] = ln + 1
-        refresh_route(cost, routes, lens, pre, rcost, route_of, pos, r)
-        return True
-
     def ils_step(self, cur: tuple[np.ndarray, ...]) -> tuple[np.ndarray, ...] | None:
         """Ruin ~15-40 targets near a random one (from the longest route half the time),
         reinsert them cheapest first, then a local search from the touched targets only.
@@ -466,27 +432,10 @@ class _Search:
         row[seed - 1] = -np.inf
         gone = np.argpartition(row, k - 1)[:k] + 1 if k < self.n else self.targets.copy()
         active = np.zeros(self.n + 1, dtype=np.bool_)
-        touched = np.unique(route_of[gone])
-        for r in touched:
-            nodes = routes[r, 1 : lens[r] + 1]
-            keep = np.isin(nodes, gone, invert=True)
-            # the neighbours of removed targets get new links
-            idx = np.flatnonzero(~keep) + 1
-            active[routes[r, idx - 1]] = True
-            active[routes[r, idx + 1]] = True
-            kept = nodes[keep]
-            routes[r, 1 : len(kept) + 1] = kept
-            routes[r, len(kept) + 1] = 0
-            lens[r] = len(kept)
-            refresh_route(self.cost, routes, lens, pre, rcost, route_of, pos, int(r))
-        route_of[gone] = -1
-        ref = float(cur[3].max())
-        for x in self.rng.permutation(gone):
-            if not self._insert(arr, int(x), ref):
-                return None
-            r, p = route_of[x], pos[x]
-            active[routes[r, p - 1]] = active[routes[r, p + 1]] = active[x] = True
-        active[0] = False
+        if not ruin_recreate(self.cost, self.neigh, routes, lens, pre, rcost, route_of, pos,
+                             gone, self.rng.permutation(gone), float(cur[3].max()), self.limit,
+                             active):
+            return None
         order = self.rng.permutation(self.targets)
         self._ls_from(self.cost, self.neigh, routes, lens, pre, rcost, route_of, pos,
                       order, self.limit, self.params.max_moves, active)
