@@ -106,6 +106,8 @@ class Params(FromFile):
     kick_every: then one iteration in this many is a batch of kicks (``kick_steps``
         ruin-and-recreate steps on the best, as the large fields' ILS), the others children.
     kick_steps: steps per batch of kicks.
+    kick_again: a batch of kicks that improved the best is followed by another at once
+        (short budgets reach good plans from the first ones sooner than from random starts).
     child_every: on fields of at least ``ils_from`` targets, one iteration in this many
         makes a child; the others are ILS batches (or the TSP phase). None: no children
         there (a child's local search on the whole field costs more than the ILS batches
@@ -145,6 +147,7 @@ class Params(FromFile):
     kick_after: int | None = 0
     kick_every: int = 4
     kick_steps: int = 20
+    kick_again: bool = True
     child_every: int | None = None
     near_from: int | None = 400
     route_tsp: bool = True
@@ -586,6 +589,7 @@ def run(mission: Mission, *, params: Params, stop: Stop | None, seed: int,
     restarts = 0
     iteration = 0
     init_left = init_size
+    again = False  # the last batch of kicks improved the best: another one next
     due = Throttle()
     first_time = None
 
@@ -619,12 +623,17 @@ def run(mission: Mission, *, params: Params, stop: Stop | None, seed: int,
         child = every is not None and iteration % every == 1 % every
         if best is not None and tsp_due:
             offer(search.tsp_phase(best))
-        elif best is not None and ((large and not child)
-                                 or (not large and kicks and iteration % params.kick_every == 0)):
+        elif best is not None and ((large and not child) or (not large and kicks and (
+                iteration % params.kick_every == 0 or again))):
             # large fields every other step, smaller ones every kick_every-th (once kicks
-            # are due): ruin-and-recreate steps on the best, which keep what improves it
-            offer(search.ils_scaled(best, params.ils_steps) if large
-                  else search.ils(best, params.kick_steps))
+            # are due, and again after a batch that improved): ruin-and-recreate steps on
+            # the best, which keep what improves it
+            if large:
+                offer(search.ils_scaled(best, params.ils_steps))
+            else:
+                found = search.ils(best, params.kick_steps)
+                again = params.kick_again and found is not None
+                offer(found)
         elif init_left > 0 or len(pop) < 2:
             init_left -= 1
             offer(search.educate(search.random_giant()))
