@@ -12,7 +12,8 @@ at once). With ``--baseline`` each cell is also run with the search's newer phas
 switched off (``Params`` with ``or_opt=False, kick_after=None, walk=False``, and for the
 large fields ``route_tsp=False, near_from=None, child_every=2``: the solver as it was
 before them), side by side in the same run; ``--variants`` names the variants to run
-instead (keys of ``VARIANTS``). With ``--cpu-time`` every clock the solve reads is the
+instead (keys of ``VARIANTS``; ``no-again``: without ``kick_again``, the small budgets'
+back-to-back batches of kicks). With ``--cpu-time`` every clock the solve reads is the
 process's CPU time, so a budget is CPU seconds: what a run on a core of its own would
 get, on a shared machine where wall-clock budgets give each run only part of a core.
 Prints one row per cell (mean and worst gap to the BKS over the seeds, per variant) and
@@ -48,7 +49,8 @@ TARGETS = {("n<=300", 30.0): (0.3, 0.8, "mean <= 0.3 %, no cell above 0.8 %"),
            ("n<=200", 1.0): (1.0, 1.0, "every cell within 1 %")}
 VARIANTS = {"new": memetic.Params(),
             "baseline": memetic.Params(or_opt=False, kick_after=None, walk=False, route_tsp=False,
-                                       near_from=None, child_every=2)}
+                                       near_from=None, child_every=2),
+            "no-again": memetic.Params(kick_again=False)}
 
 
 def _run(task: tuple[str, str, int, float, int, str, bool]) -> tuple[float, float]:

@@ -167,3 +167,28 @@ def test_a_spent_budget_still_returns_a_valid_plan():
     result = solve(mission, "memetic", time_limit=0.0, seed=1)
     validate(result.plan)
     assert result.iterations == 0 and len(result.history) >= 1
+
+
+@pytest.mark.parametrize("again", [True, False])
+def test_a_batch_of_kicks_that_improved_is_followed_by_another_with_kick_again(again, monkeypatch):
+    from sprayplan.solvers import memetic
+
+    kinds: list[str] = []
+    real_ils, real_educate = memetic._Search.ils, memetic._Search.educate
+
+    def ils(self, best, steps):
+        found = real_ils(self, best, steps)
+        kinds.append("better" if found is not None else "kick")
+        return found
+
+    def educate(self, giant):
+        kinds.append("member")
+        return real_educate(self, giant)
+
+    monkeypatch.setattr(memetic._Search, "ils", ils)
+    monkeypatch.setattr(memetic._Search, "educate", educate)
+    mission = demo_mission(n=40, drones=3, spray_time=2)
+    solve(mission, "memetic", stop=MaxIterations(50), seed=1, params=Params(kick_again=again))
+    after = [b for a, b in itertools.pairwise(kinds[2:]) if a == "better"]  # past the 2 starts
+    assert after, "no batch of kicks improved the best"
+    assert all(k != "member" for k in after) if again else any(k == "member" for k in after)

@@ -15,7 +15,9 @@ After each local search, or-3opt (``_kernels/oropt.py``: a segment of any length
 within its route, either way round) and the local search take turns from the targets the
 other moved. Between the children, batches of ruin-and-recreate kicks improve the best
 solution directly (on large fields most iterations, see below; one in ``kick_every`` on
-the others): a cluster of targets is removed and reinserted cheapest first, then searched
+the others, and the next one after a batch that improved the best, so that a short budget
+spends its first iterations on the best start rather than on random members): a cluster of
+targets is removed and reinserted cheapest first (``_kernels/insert.py``), then searched
 from the changed links; a step that keeps the makespan is kept even with a longer total
 (a walk along the plateau of equal makespans, which min-max objectives have), and
 whatever beats the best joins the population.
