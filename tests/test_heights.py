@@ -49,6 +49,26 @@ def test_transit_kernel_matches_its_twin(seed: int) -> None:
     assert np.all(fast[:, 1:] >= tops[None, :])
 
 
+def test_a_mixed_fleet_computes_the_crowns_under_its_legs_once(
+        rng: np.random.Generator, monkeypatch: pytest.MonkeyPatch) -> None:
+    m = orchard(rng, 25)
+    m = m.replace(drones=(Drone(speed=3.0), Drone(speed=5.0)))
+    calls: list[int] = []
+    full = transit.leg_obstacle_matrix
+
+    def counted(*args: object) -> np.ndarray:
+        calls.append(1)
+        return full(*args)  # type: ignore[arg-type]
+
+    monkeypatch.setattr(transit, "leg_obstacle_matrix", counted)
+    slow, fast = m.time_matrix(0), m.time_matrix(1)
+    assert len(calls) == 1
+    assert np.all(fast[1:, 1:] <= slow[1:, 1:]) and not np.array_equal(fast, slow)
+    # the times agree with legs timed one by one (the per-leg path, not the shared matrix)
+    i, j = np.nonzero(np.ones_like(fast, dtype=bool))
+    np.testing.assert_allclose(m.leg_time(1, i, j), fast[i, j], rtol=1e-12)
+
+
 def test_leg_shape_by_hand() -> None:
     # base, a low tree, a tall tree between it and a third tree 20 m further east
     crowns = np.array([[10.0, 0.0, 3.0], [20.0, 1.0, 15.0], [30.0, 0.0, 4.0]])

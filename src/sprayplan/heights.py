@@ -102,13 +102,19 @@ class LegGeometry:
         self.tree_xy = np.ascontiguousarray(crowns[:, :2])
         self.tree_top = np.ascontiguousarray(crowns[:, 2])
         self.grid = transit.grid_index(self.tree_xy, self.tree_top, model.corridor)
+        self._matrix: np.ndarray | None = None
 
     def obstacles(self, i: np.ndarray | None, j: np.ndarray | None) -> np.ndarray:
-        """Highest crown under legs i -> j (node ids, broadcast); None, None: all pairs."""
+        """Highest crown under legs i -> j (node ids, broadcast); None, None: all pairs
+        (computed once: each drone type's time matrix needs it)."""
         m = self.model
         if i is None and j is None:
-            return transit.leg_obstacle_matrix(self.node_xy, self.tree_xy, self.tree_top,
-                                               m.corridor, *self.grid)
+            if self._matrix is None:
+                out = transit.leg_obstacle_matrix(self.node_xy, self.tree_xy, self.tree_top,
+                                                  m.corridor, *self.grid)
+                out.setflags(write=False)
+                self._matrix = out
+            return self._matrix
         a, b = np.broadcast_arrays(np.asarray(i, dtype=np.int64), np.asarray(j, dtype=np.int64))
         out = transit.leg_obstacles(np.ascontiguousarray(a.ravel()), np.ascontiguousarray(b.ravel()),
                                     self.node_xy, self.tree_xy, self.tree_top, m.corridor,
