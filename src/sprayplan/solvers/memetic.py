@@ -15,8 +15,9 @@ After each local search, or-3opt (``_kernels/oropt.py``: a segment of any length
 within its route, either way round) and the local search take turns from the targets the
 other moved. Between the children, batches of ruin-and-recreate kicks improve the best
 solution directly (on large fields most iterations, see below; one in ``kick_every`` on
-the others, and the next one after a batch that improved the best, so that a short budget
-spends its first iterations on the best start rather than on random members): a cluster of
+the others, and while the first members are being made also the next one after a batch
+that improved the best, so that a short budget spends its first iterations on the best
+start rather than on random members): a cluster of
 targets is removed and reinserted cheapest first (``_kernels/insert.py``), then searched
 from the changed links; a step that keeps the makespan is kept even with a longer total
 (a walk along the plateau of equal makespans, which min-max objectives have), and
@@ -108,8 +109,9 @@ class Params(FromFile):
     kick_every: then one iteration in this many is a batch of kicks (``kick_steps``
         ruin-and-recreate steps on the best, as the large fields' ILS), the others children.
     kick_steps: steps per batch of kicks.
-    kick_again: a batch of kicks that improved the best is followed by another at once
-        (short budgets reach good plans from the first ones sooner than from random starts).
+    kick_again: while the first (random) members are being made, a batch of kicks that
+        improved the best is followed by another at once (short budgets reach good plans
+        from the best start sooner than from random ones; later the schedule is as without).
     child_every: on fields of at least ``ils_from`` targets, one iteration in this many
         makes a child; the others are ILS batches (or the TSP phase). None: no children
         there (a child's local search on the whole field costs more than the ILS batches
@@ -591,7 +593,7 @@ def run(mission: Mission, *, params: Params, stop: Stop | None, seed: int,
     restarts = 0
     iteration = 0
     init_left = init_size
-    again = False  # the last batch of kicks improved the best: another one next
+    again = False  # the last batch of kicks improved the best (first members): another next
     due = Throttle()
     first_time = None
 
@@ -634,7 +636,7 @@ def run(mission: Mission, *, params: Params, stop: Stop | None, seed: int,
                 offer(search.ils_scaled(best, params.ils_steps))
             else:
                 found = search.ils(best, params.kick_steps)
-                again = params.kick_again and found is not None
+                again = params.kick_again and found is not None and init_left > 0
                 offer(found)
         elif init_left > 0 or len(pop) < 2:
             init_left -= 1
