@@ -304,3 +304,82 @@ def test_mixed_search_starts_from_a_plan():
     plan = validate(runs[0])
     assert runs[0].routes == runs[1].routes
     assert sorted(t for r in plan.routes for s in r.sorties for t in s) == list(range(mis.n))
+
+
+def _flown_mean(mis: Mission, drone: int, s: list[int]) -> float:
+    """Mean over the two directions of a sortie's flown working time on ``drone``."""
+    nodes = np.asarray([0, *(t + 1 for t in s), 0])
+    hold = float(mis.hold_time[np.asarray(s)].sum())
+    return hold + 0.5 * float(mis.route_leg_times(drone, nodes).sum()
+                              + mis.route_leg_times(drone, nodes[::-1]).sum())
+
+
+@pytest.mark.parametrize("seed", range(3))
+def test_a_parts_split_is_optimal_by_the_flown_times(seed):
+    """A part (some of the targets, in local ids) is cut by each stop's turn as flown: its
+    split against every cut of its tour timed by the model itself, and the kernels' work
+    of its sorties (the part's own turn points) equal to those times."""
+    from sprayplan.large.mixed import Part, _local, _rebuild, part_turns, split_part
+    from sprayplan.large.solve import linked
+
+    a = Drone(speed=4.0, endurance=90.0, tank=2.0, swap_time=7.0, motion="vehicle")
+    b = Drone(speed=2.5, endurance=120.0, tank=1.5, swap_time=5.0, motion="vehicle")
+    mis = field(14, 30 + seed, [a, b])
+    kinds = drone_types(mis)
+    rng = np.random.default_rng(seed)
+    tour = rng.permutation(mis.n)[:8].astype(np.int64)  # the part's targets, in order
+    for kd in kinds:
+        sc = sparse_costs(mis, kd.rep, 8)
+        dose = np.asarray(mis.dose, dtype=np.float64)
+        got = split_part(sc, tour, kd, dose, None)
+        best = math.inf
+        n = len(tour)
+        for mask in range(1 << (n - 1)):
+            cuts = [0] + [q + 1 for q in range(n - 1) if mask >> q & 1] + [n]
+            total = 0.0
+            for x, y in zip(cuts[:-1], cuts[1:]):
+                s = tour[x:y].tolist()
+                w = _flown_mean(mis, kd.rep, s)
+                if w > kd.limit * (1 + 1e-9) + 1e-9 or dose[s].sum() > kd.tank * (1 + 1e-9):
+                    total = math.inf
+                    break
+                total += w + kd.swap
+            best = min(best, total)
+        assert math.isfinite(best)
+        assert float(got.work.sum()) + kd.swap * len(got.sorties) == pytest.approx(best,
+                                                                                     rel=1e-9)
+        for s, w in zip(got.sorties, got.work):
+            assert w == pytest.approx(_flown_mean(mis, kd.rep, s.tolist()), rel=1e-9)
+        # the kernels count the same on the part's local ids
+        ids = np.sort(tour)
+        local = np.full(mis.n, -1, dtype=np.int64)
+        local[ids] = np.arange(len(ids))
+        sorties = [local[s].tolist() for s in got.sorties]
+        pairs = np.asarray([(x, y) for s in sorties for x, y in zip(s[:-1], s[1:])],
+                           dtype=np.int64).reshape(-1, 2)
+        near, ncost, base = _local(sc, ids, pairs)
+        part = Part(kd, ids, near, ncost, base, dose[ids], kd.limit,
+                    linked(len(ids), sorties, 2), part_turns(mis, kd, ids))
+        _rebuild(part)
+        for r, s in enumerate(got.sorties):
+            assert part.sol.rwork[r] == pytest.approx(_flown_mean(mis, kd.rep, s.tolist()),
+                                                      rel=1e-9)
+
+
+def test_a_part_is_split_along_the_rows_when_that_totals_less():
+    """On rows, the part's sorties come from the row tour when its split totals less than
+    the given (shuffled) order's."""
+    from sprayplan.large.mixed import _total, build_part, split_part
+
+    a = Drone(speed=4.0, endurance=120.0, tank=3.0, swap_time=7.0, motion="vehicle")
+    xs, ys = np.meshgrid(np.arange(12) * 2.0, np.arange(4) * 4.5)
+    pts = np.column_stack([xs.ravel(), ys.ravel() + 5.0, np.full(xs.size, 2.0)])
+    mis = Mission.build([11.0, 0.0, 0.0], pts, drones=[a, a], spray_time=1.0, dose=0.2)
+    kd = drone_types(mis)[0]
+    sc = sparse_costs(mis, kd.rep, 8)
+    dose = np.asarray(mis.dose, dtype=np.float64)
+    shuffled = np.random.default_rng(0).permutation(mis.n).astype(np.int64)
+    part = build_part(sc, shuffled, kd, dose, False, np.random.default_rng(0))
+    given = _total(split_part(sc, shuffled, kd, dose, None), kd)
+    assert part.sol.objective(kd.swap) < given
+    assert sorted(t for s in part.sorties() for t in s) == list(range(mis.n))

@@ -6,12 +6,14 @@ tank and swap time. Leg costs come per motion class from ``costs.sparse_costs`` 
 
 1. Shares: the targets in Hilbert-curve order are cut into one contiguous part per type,
    sized so that the types finish together: each part is split into the sorties its type
-   can fly (``split_total``: least total work + swaps; without limits into as many routes
-   as the type has drones, the longest as short as possible) and scheduled on its drones,
-   and the sizes are moved towards equal makespans for a few rounds. A target a type
-   cannot fly (out of its range, over its tank) goes to a type that can.
+   can fly (``split_turned``: least total work + swaps, each stop charged its turn as
+   flown, as ``solve.py`` does; without limits into as many routes as the type has
+   drones, the longest as short as possible) and scheduled on its drones, and the sizes
+   are moved towards equal makespans for a few rounds. A target a type cannot fly (out of
+   its range, over its tank) goes to a type that can. A part's sorties are the split of
+   its targets in that order or along the rows (``strips.py``), whichever totals less.
 2. Each part's sorties are improved by the target moves of ``_kernels/cvrp.py``
-   evaluated with the type's costs and limits (on the part's own neighbour lists), then,
+   evaluated with the type's costs, turns and limits (on the part's own neighbour lists), then,
    until the stop fires, by ruin-and-recreate on a part (drawn by its size), kept when
    its total does not grow.
 3. With limits, the sorties of every type are assigned to all drones, each sortie timed
@@ -30,7 +32,7 @@ from typing import Any
 import numpy as np
 
 from .._kernels.split_routes import fewest_routes
-from .._kernels.split_sparse import split_total
+from .._kernels.split_sparse import split_turned, tour_turns
 from ..errors import InfeasibleError
 from ..mission import Mission
 from ..plan import Plan
@@ -45,13 +47,16 @@ from .solve import (
     SCHEDULE_EVERY,
     K,
     Sortied,
+    Turns,
     _around,
     hilbert_order,
     linked,
     local_search,
     rebuild,
     ruin_recreate,
+    turn_model,
 )
+from .strips import strip_order
 
 SHARE_ROUNDS = 6  # rounds of part sizes towards equal makespans
 RECUT_EVERY = 200  # iterations between min-max re-cuts of a part (no limits)
@@ -107,9 +112,10 @@ class Part:
     dose: np.ndarray
     limit: float  # the working-time limit the kernels keep (the route bound without limits)
     sol: Sortied
+    turns: Turns = NO_TURNS  # the kernels' turn arguments in local ids (``part_turns``)
 
     def args(self) -> tuple[Any, ...]:
-        return (self.dose, self.near, self.ncost, self.base, *NO_TURNS, self.limit,
+        return (self.dose, self.near, self.ncost, self.base, *self.turns, self.limit,
                 self.kind.tank, self.kind.swap, RTOL)
 
     def sorties(self) -> list[list[int]]:
@@ -147,6 +153,19 @@ def _local(sc: SparseCosts, ids: np.ndarray, pairs: np.ndarray
             np.ascontiguousarray(np.asarray(sc.base)[ids]))
 
 
+def part_turns(mission: Mission, kd: DroneType, ids: np.ndarray) -> Turns:
+    """The kernels' turn arguments (``solve.turn_model``) of type ``kd`` on the targets
+    ``ids`` in local ids (their points, then the base's); none for a type without limits
+    (its routes are cut min-max on the matrices' costs)."""
+    if math.isinf(kd.limit) and math.isinf(kd.tank):
+        return NO_TURNS
+    xy, delay, home = turn_model(mission, kd.rep)
+    if delay == 0.0:
+        return NO_TURNS
+    ids = np.asarray(ids, dtype=np.int64)
+    return np.ascontiguousarray(np.concatenate([xy[ids], xy[-1:]])), delay, home
+
+
 def _legs(sc: SparseCosts, tour: np.ndarray) -> np.ndarray:
     return np.ascontiguousarray(sc.legs(tour[:-1], tour[1:])) if len(tour) > 1 \
         else np.zeros(0)
@@ -163,11 +182,20 @@ class Split:
 
 
 def _cut(starts: np.ndarray, tour: np.ndarray, legs: np.ndarray, base: np.ndarray,
-         limit: float) -> Split:
+         limit: float, terms: tuple[np.ndarray, ...] | None = None) -> Split:
+    """The sorties starting at ``starts`` and their work; ``terms``: ``tour_turns``'s
+    (inner, first, last, single) turn terms of the tour, None for none."""
     bounds = np.asarray([*starts.tolist(), len(tour)], dtype=np.int64)
-    path = np.concatenate([[0.0], np.cumsum(legs)])
     a, b = bounds[:-1], bounds[1:]
-    work = base[tour[a]] + path[b - 1] - path[a] + base[tour[b - 1]]
+    if terms is None:
+        path = np.concatenate([[0.0], np.cumsum(legs)])
+        work = base[tour[a]] + path[b - 1] - path[a] + base[tour[b - 1]]
+    else:  # as split_turned counts: legs a .. b-2, inner turns a+1 .. b-2, the ends'
+        inner, first, last, single = terms
+        path = np.concatenate([[0.0], np.cumsum(legs + inner[1:])])
+        work = base[tour[a]] + base[tour[b - 1]] + np.where(
+            b - a == 1, single[a], path[b - 1] - path[a] - inner[b - 1] + first[a]
+            + last[b - 1])
     return Split([tour[x:y] for x, y in zip(a.tolist(), b.tolist())], work, limit)
 
 
@@ -182,12 +210,14 @@ def split_part(sc: SparseCosts, tour: np.ndarray, kd: DroneType, dose: np.ndarra
     base = np.asarray(sc.base)
     if routes is None and math.isinf(kd.limit) and math.isinf(kd.tank):
         routes = len(kd.drones)  # a type without limits: one route per drone
-    if routes is None:
-        got = split_total(tour, legs, base, dose, kd.limit, kd.tank, kd.swap, RTOL)
+    if routes is None:  # each stop's turn as flown (``part_turns``)
+        xy, delay, home = part_turns(sc.mission, kd, tour)
+        terms = tour_turns(np.arange(len(tour), dtype=np.int64), xy, delay, home)
+        got = split_turned(tour, legs, base, dose, *terms, kd.limit, kd.tank, kd.swap, RTOL)
         if not math.isfinite(got[0]):
             raise InfeasibleError("no split of the field into sorties fits the drones' "
                                   "endurance and tanks; check the fleet")
-        return _cut(got[1], tour, legs, base, kd.limit)
+        return _cut(got[1], tour, legs, base, kd.limit, terms)
     bpos = np.ascontiguousarray(base[tour])
     hi = float(bpos[0] + legs.sum() + bpos[-1])
     lo = float(2 * bpos.max())
@@ -248,9 +278,41 @@ def shares(mission: Mission, kinds: list[DroneType], costs: list[SparseCosts],
 
 def build_part(sc: SparseCosts, ids_in_order: np.ndarray, kd: DroneType,
                dose_all: np.ndarray, single: bool, rng: np.random.Generator) -> Part:
-    """A part's sorties from the split of its targets, improved by the local search."""
+    """A part's sorties from the split of its targets (with limits: in the given order or
+    along the rows, ``strips.strip_order``, whichever totals less work + swaps), improved
+    by the local search."""
     got = split_part(sc, ids_in_order, kd, dose_all, len(kd.drones) if single else None)
+    if not single and len(ids_in_order) > 1:
+        pts = np.asarray(sc.mission.flight_points)
+        xy = pts[1:, :2][ids_in_order]
+        nearest = np.asarray(sc.near)[ids_in_order, 0]
+        local = np.full(sc.mission.n, -1, dtype=np.int64)
+        local[ids_in_order] = np.arange(len(ids_in_order))
+        inside = local[nearest] >= 0  # a nearest target in another part: the nearest inside
+        nn = np.where(inside, local[np.maximum(nearest, 0)], -1)
+        if (nn < 0).any():
+            nn = _nearest_inside(xy, nn)
+        for flip in (False, True):
+            rows = ids_in_order[strip_order(xy, nn, pts[0, :2], flip)]
+            other = split_part(sc, rows, kd, dose_all, None)
+            if _total(other, kd) < _total(got, kd) * (1 - 1e-12):
+                got = other
     return _part(sc, kd, ids_in_order, got.sorties, got.limit, single, rng)
+
+
+def _total(split: Split, kd: DroneType) -> float:
+    return float(split.work.sum()) + kd.swap * len(split.sorties)
+
+
+def _nearest_inside(xy: np.ndarray, nn: np.ndarray) -> np.ndarray:
+    """``nn`` with each -1 replaced by the index of that point's nearest other point."""
+    from scipy.spatial import cKDTree
+
+    out = nn.copy()
+    miss = np.flatnonzero(out < 0)
+    _, j = cKDTree(xy).query(xy[miss], k=2)
+    out[miss] = j[:, 1]
+    return out
 
 
 def _part(sc: SparseCosts, kd: DroneType, ids: np.ndarray, chunks: list[np.ndarray],
@@ -264,7 +326,7 @@ def _part(sc: SparseCosts, kd: DroneType, ids: np.ndarray, chunks: list[np.ndarr
     dose = np.ascontiguousarray(np.asarray(sc.mission.dose, dtype=np.float64)[ids])
     spare = len(kd.drones) - len(sorties) if single else max(8, len(sorties) // 10)
     sol = linked(len(ids), sorties, max(0, spare))
-    part = Part(kd, ids, near, ncost, base, dose, limit, sol)
+    part = Part(kd, ids, near, ncost, base, dose, limit, sol, part_turns(sc.mission, kd, ids))
     _rebuild(part)
     order = rng.permutation(len(ids)).astype(np.int64)
     if not single:  # long routes make each move dear: the search sweeps them (SWEEP)
@@ -275,7 +337,7 @@ def _part(sc: SparseCosts, kd: DroneType, ids: np.ndarray, chunks: list[np.ndarr
 def _rebuild(part: Part) -> None:
     s = part.sol
     for r in range(len(s.rwork)):
-        rebuild(r, s.n, *s.arrays(), part.dose, part.near, part.ncost, part.base, *NO_TURNS)
+        rebuild(r, s.n, *s.arrays(), part.dose, part.near, part.ncost, part.base, *part.turns)
 
 
 def durations(mission: Mission, kinds: list[DroneType], costs: list[SparseCosts],
@@ -489,5 +551,5 @@ def _relinked(part: Part, sol: Sortied) -> Sortied:
     sorties = sol.sorties()
     fresh = linked(len(part.ids), sorties, max(8, len(sorties) // 10))
     _rebuild(Part(part.kind, part.ids, part.near, part.ncost, part.base, part.dose,
-                  part.limit, fresh))
+                  part.limit, fresh, part.turns))
     return fresh
