@@ -7,11 +7,11 @@ tank and swap time. Leg costs come per motion class from ``costs.sparse_costs`` 
 1. Shares: the targets in Hilbert-curve order are cut into one contiguous part per type,
    sized so that the types finish together: each part is split into the sorties its type
    can fly (``split_turned``: least total work + swaps, each stop charged its turn as
-   flown, as ``solve.py`` does; without limits into as many routes as the type has
-   drones, the longest as short as possible) and scheduled on its drones, and the sizes
-   are moved towards equal makespans for a few rounds. A target a type cannot fly (out of
-   its range, over its tank) goes to a type that can. A part's sorties are the split of
-   its targets in that order or along the rows (``strips.py``), whichever totals less.
+   flown, as ``solve.py`` does; of the part's targets in that order or along their rows,
+   ``strips.py``, whichever totals less; without limits into as many routes as the type
+   has drones, the longest as short as possible) and scheduled on its drones, and the
+   sizes are moved towards equal makespans for a few rounds. A target a type cannot fly
+   (out of its range, over its tank) goes to a type that can.
 2. Each part's sorties are improved by the target moves of ``_kernels/cvrp.py``
    evaluated with the type's costs, turns and limits (on the part's own neighbour lists), then,
    until the stop fires, by ruin-and-recreate on a part (drawn by its size), kept when
@@ -263,8 +263,7 @@ def shares(mission: Mission, kinds: list[DroneType], costs: list[SparseCosts],
         if bad.any():  # to the first type that can fly it
             owner[bad] = np.argmax(ok[:, tour[bad]], axis=0)
         parts = [tour[owner == t] for t in range(len(kinds))]
-        spans = np.asarray([_span(split_part(costs[t], parts[t], kd, dose,
-                                             len(kd.drones) if single else None), kd, single)
+        spans = np.asarray([_span(best_split(costs[t], parts[t], kd, dose, single), kd, single)
                             for t, kd in enumerate(kinds)])
         if spans.max() < best[0]:
             best = (float(spans.max()), parts)
@@ -276,27 +275,36 @@ def shares(mission: Mission, kinds: list[DroneType], costs: list[SparseCosts],
     return best[1]
 
 
+def best_split(sc: SparseCosts, ids_in_order: np.ndarray, kd: DroneType,
+               dose_all: np.ndarray, single: bool) -> Split:
+    """``split_part`` of the targets in the given order or, with limits, along their rows
+    (``strips.strip_order``, the first row flown either way), whichever totals less work
+    + swaps."""
+    got = split_part(sc, ids_in_order, kd, dose_all, len(kd.drones) if single else None)
+    if single or len(ids_in_order) < 2:
+        return got
+    pts = np.asarray(sc.mission.flight_points)
+    xy = pts[1:, :2][ids_in_order]
+    nearest = np.asarray(sc.near)[ids_in_order, 0]
+    local = np.full(sc.mission.n, -1, dtype=np.int64)
+    local[ids_in_order] = np.arange(len(ids_in_order))
+    inside = local[nearest] >= 0  # a nearest target in another part: the nearest inside
+    nn = np.where(inside, local[np.maximum(nearest, 0)], -1)
+    if (nn < 0).any():
+        nn = _nearest_inside(xy, nn)
+    for flip in (False, True):
+        rows = ids_in_order[strip_order(xy, nn, pts[0, :2], flip)]
+        other = split_part(sc, rows, kd, dose_all, None)
+        if _total(other, kd) < _total(got, kd) * (1 - 1e-12):
+            got = other
+    return got
+
+
 def build_part(sc: SparseCosts, ids_in_order: np.ndarray, kd: DroneType,
                dose_all: np.ndarray, single: bool, rng: np.random.Generator) -> Part:
-    """A part's sorties from the split of its targets (with limits: in the given order or
-    along the rows, ``strips.strip_order``, whichever totals less work + swaps), improved
-    by the local search."""
-    got = split_part(sc, ids_in_order, kd, dose_all, len(kd.drones) if single else None)
-    if not single and len(ids_in_order) > 1:
-        pts = np.asarray(sc.mission.flight_points)
-        xy = pts[1:, :2][ids_in_order]
-        nearest = np.asarray(sc.near)[ids_in_order, 0]
-        local = np.full(sc.mission.n, -1, dtype=np.int64)
-        local[ids_in_order] = np.arange(len(ids_in_order))
-        inside = local[nearest] >= 0  # a nearest target in another part: the nearest inside
-        nn = np.where(inside, local[np.maximum(nearest, 0)], -1)
-        if (nn < 0).any():
-            nn = _nearest_inside(xy, nn)
-        for flip in (False, True):
-            rows = ids_in_order[strip_order(xy, nn, pts[0, :2], flip)]
-            other = split_part(sc, rows, kd, dose_all, None)
-            if _total(other, kd) < _total(got, kd) * (1 - 1e-12):
-                got = other
+    """A part's sorties from its best split (``best_split``), improved by the local
+    search."""
+    got = best_split(sc, ids_in_order, kd, dose_all, single)
     return _part(sc, kd, ids_in_order, got.sorties, got.limit, single, rng)
 
 
