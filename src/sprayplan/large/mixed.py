@@ -277,12 +277,12 @@ def shares(mission: Mission, kinds: list[DroneType], costs: list[SparseCosts],
 
 def best_split(sc: SparseCosts, ids_in_order: np.ndarray, kd: DroneType,
                dose_all: np.ndarray, single: bool) -> Split:
-    """``split_part`` of the targets in the given order or, with limits, along their rows
-    (``strips.strip_order``, the first row flown either way), whichever totals less work
-    + swaps."""
+    """``split_part`` of the targets in the given order or, for a type with limits, along
+    their rows (``strips.strip_order``, the first row flown either way), whichever totals
+    less work + swaps."""
     got = split_part(sc, ids_in_order, kd, dose_all, len(kd.drones) if single else None)
-    if single or len(ids_in_order) < 2:
-        return got
+    if single or (math.isinf(kd.limit) and math.isinf(kd.tank)) or len(ids_in_order) < 2:
+        return got  # routes cut min-max: the given order
     pts = np.asarray(sc.mission.flight_points)
     xy = pts[1:, :2][ids_in_order]
     nearest = np.asarray(sc.near)[ids_in_order, 0]
