@@ -8,7 +8,14 @@ from hypothesis import example, given, settings
 from hypothesis import strategies as st
 
 from sprayplan._kernels import reference_memetic as ref
-from sprayplan._kernels.local_search import local_search, local_search_active
+from sprayplan._kernels.local_search import (
+    DONE,
+    SCANS,
+    local_search,
+    local_search_active,
+    local_search_resume,
+    search_state,
+)
 from sprayplan._kernels.mtree import mtree_value
 from sprayplan._kernels.routes import load_routes
 from sprayplan._kernels.split import split_minmax
@@ -105,6 +112,43 @@ def _sound_routes(cost, arrays, m, n, limit):  # type: ignore[no-untyped-def]
         for q, node in enumerate(got[r]):
             assert route_of[node] == r and pos[node] == q + 1
     return got
+
+
+@settings(max_examples=40, deadline=None)
+@given(st.integers(2, 40), st.integers(1, 4), seeds, st.integers(1, 7), st.booleans())
+def test_local_search_in_parts_honours_the_scan_budget_and_makes_the_same_moves(
+        n, m, seed, budget, limited):
+    rng = np.random.default_rng(seed)
+    cost = np.array(random_mission(rng, n, m).cost_matrix())
+    giant = rng.permutation(n).astype(np.int64) + 1
+    limit = _feasible_limit(cost, giant, m, rng) if limited else np.inf
+    value, bounds = split_auto(cost, giant, m, limit)
+    assert np.isfinite(value)
+    neigh = neighbour_lists(cost, 5)
+    order = rng.permutation(n).astype(np.int64) + 1
+    whole = load_routes(cost, giant, bounds, m)
+    want_moves = local_search(cost, neigh, *whole, order, limit, 10**6)
+    parts = load_routes(cost, giant, bounds, m)
+    paused = search_state(parts[0], parts[1], parts[3], n + 1)
+    state = paused[0]
+    assert local_search_resume(cost, neigh, *parts, order, limit, 10**6, 0, *paused) == 0
+    assert state[SCANS] == 0 and state[DONE] == 0
+    moves = calls = 0
+    while state[DONE] == 0:
+        scans = state[SCANS]
+        moves += local_search_resume(cost, neigh, *parts, order, limit, 10**6, budget, *paused)
+        assert 0 < state[SCANS] - scans <= budget
+        calls += 1
+    # at least one full pass of n targets, in parts of at most ``budget``
+    assert state[SCANS] >= n and calls >= state[SCANS] // budget
+    assert moves == want_moves
+    assert _sound_routes(cost, parts, m, n, limit) == _sound_routes(cost, whole, m, n, limit)
+    # a move budget ends it too, after the target whose scan reached it
+    capped = load_routes(cost, giant, bounds, m)
+    paused = search_state(capped[0], capped[1], capped[3], n + 1)
+    made = local_search_resume(cost, neigh, *capped, order, limit, 1, budget, *paused)
+    assert made <= neigh.shape[1] + 1
+    _sound_routes(cost, capped, m, n, limit)
 
 
 @settings(max_examples=60, deadline=None)

@@ -435,13 +435,22 @@ def local_search_near(cost: np.ndarray, neigh: np.ndarray, routes: np.ndarray,
 @njit(cache=True)
 def _search(cost, neigh, routes, lens, pre, rcost, route_of, pos, order, limit, max_moves,
             active, full, longest=True) -> int:
-    m = routes.shape[0]
     size = cost.shape[0]
-    pc = np.zeros((2, 4, 4), dtype=np.int64)
-    buf = np.zeros((2, routes.shape[1]), dtype=np.int64)
     succ = np.full(size, -1, dtype=np.int64)
     pred = np.full(size, -1, dtype=np.int64)
-    for r in range(m):
+    state = _begin(routes, lens, rcost, active, full, succ, pred)
+    return _resume(cost, neigh, routes, lens, pre, rcost, route_of, pos, order, limit,
+                   max_moves, 1 << 62, active, succ, pred, state, longest)
+
+
+# a paused search: its fields in ``state`` (see ``search_state``)
+FULL, CLOSING, AT, IMPROVED, TOP, DONE, SCANS = 0, 1, 2, 3, 4, 5, 6
+
+
+@njit(cache=True)
+def _begin(routes, lens, rcost, active, full, succ, pred) -> np.ndarray:
+    """Record every target's links (activating all of them for a full search)."""
+    for r in range(routes.shape[0]):
         if full:
             _mark_changed(routes, lens, r, succ, pred, active)
         else:  # record the links without activating anyone
@@ -449,15 +458,64 @@ def _search(cost, neigh, routes, lens, pre, rcost, route_of, pos, order, limit, 
                 x = routes[r, i]
                 succ[x] = routes[r, i + 1]
                 pred[x] = routes[r, i - 1]
-    closing = full  # whether the search must end on a full pass without improvement
+    state = np.zeros(7, dtype=np.int64)
+    state[FULL] = state[CLOSING] = 1 if full else 0
+    state[TOP] = unique_top(rcost, rcost.max())  # the longest route, as last seen alone on top
+    return state
+
+
+@njit(cache=True)
+def search_state(routes: np.ndarray, lens: np.ndarray, rcost: np.ndarray,
+                 size: int) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """The start of a ``local_search`` to be run in parts by ``local_search_resume``:
+    (state, active, succ, pred); ``state[DONE]`` becomes 1 once the search has ended,
+    ``state[SCANS]`` counts the targets scanned."""
+    active = np.zeros(size, dtype=np.bool_)
+    succ = np.full(size, -1, dtype=np.int64)
+    pred = np.full(size, -1, dtype=np.int64)
+    return _begin(routes, lens, rcost, active, True, succ, pred), active, succ, pred
+
+
+@njit(cache=True)
+def local_search_resume(cost: np.ndarray, neigh: np.ndarray, routes: np.ndarray,
+                        lens: np.ndarray, pre: np.ndarray, rcost: np.ndarray,
+                        route_of: np.ndarray, pos: np.ndarray, order: np.ndarray, limit: float,
+                        max_moves: int, max_scans: int, state: np.ndarray, active: np.ndarray,
+                        succ: np.ndarray, pred: np.ndarray) -> int:
+    """Go on with the ``local_search`` paused in (state, active, succ, pred), from
+    ``search_state``, for at most ``max_scans`` targets scanned (each: all its candidate
+    moves) and ``max_moves`` moves; returns the moves made. Calls in turn, on routes left
+    as the last call left them, make exactly the moves of one ``local_search`` call."""
+    return _resume(cost, neigh, routes, lens, pre, rcost, route_of, pos, order, limit,
+                   max_moves, max_scans, active, succ, pred, state, True)
+
+
+@njit(cache=True)
+def _resume(cost, neigh, routes, lens, pre, rcost, route_of, pos, order, limit, max_moves,
+            max_scans, active, succ, pred, state, longest) -> int:
+    m = routes.shape[0]
+    pc = np.zeros((2, 4, 4), dtype=np.int64)
+    buf = np.zeros((2, routes.shape[1]), dtype=np.int64)
+    full = state[FULL] == 1
+    closing = state[CLOSING] == 1  # whether the search must end on a full pass without improvement
+    at = state[AT]
+    improved = state[IMPROVED] == 1
+    top = state[TOP]
     moves = 0
+    scans = 0
     cur = rcost.max()
-    top = unique_top(rcost, cur)  # the longest route, as last seen alone at the top
-    while moves < max_moves:
-        improved = False
-        for u in order:
+    while state[DONE] == 0:
+        paused = False
+        while at < order.shape[0]:
+            u = order[at]
             if not full and not active[u]:
+                at += 1
                 continue
+            if moves >= max_moves or scans >= max_scans:
+                paused = True
+                break
+            scans += 1
+            at += 1
             active[u] = False
             for q in range(neigh.shape[1]):
                 v = neigh[u, q]
@@ -491,12 +549,19 @@ def _search(cost, neigh, routes, lens, pre, rcost, route_of, pos, order, limit, 
                         if longest:
                             top = _mark_new_top(routes, lens, rcost, cur, top, active)
                     break
-            if moves >= max_moves:
-                break
+        if paused:
+            break
+        at = 0
         if not improved:
             if full or not closing:
-                break
+                state[DONE] = 1
             full = True
         else:
             full = False
+        improved = False
+    state[FULL] = 1 if full else 0
+    state[AT] = at
+    state[IMPROVED] = 1 if improved else 0
+    state[TOP] = top
+    state[SCANS] += scans
     return moves

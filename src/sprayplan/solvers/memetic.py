@@ -45,7 +45,13 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .._kernels.local_search import local_search, local_search_active, local_search_near
+from .._kernels.local_search import (
+    DONE,
+    local_search_active,
+    local_search_near,
+    local_search_resume,
+    search_state,
+)
 from .._kernels.oropt import or_opt_route
 from .._kernels.route_tsp import near_lists, sub_matrix, tsp_ils
 from .._kernels.routes import load_routes, refresh_route
@@ -69,7 +75,7 @@ from .params import FromFile
 
 NAME = "memetic"
 SORTIES = "search"
-LS_CHUNK = 300  # local-search moves between two looks at the clock
+LS_SCANS = 500  # targets the local search scans between two looks at the clock
 
 
 @dataclass(frozen=True)
@@ -300,20 +306,18 @@ class _Search:
 
     def _search(self, routes: np.ndarray, lens: np.ndarray, pre: np.ndarray, rcost: np.ndarray,
                 route_of: np.ndarray, pos: np.ndarray, order: np.ndarray) -> None:
-        """The local search to a local optimum (in chunks of moves, so that a long search on
-        a big field still sees the deadline); with ``or_opt``, then or-3opt on every route
-        and the two in turn from the targets the other moved, while either moves any."""
-        done = 0
-        max_moves = self.params.max_moves
-        while done < max_moves:
-            step = min(LS_CHUNK, max_moves - done)
-            made = local_search(self.cost, self.neigh, routes, lens, pre, rcost, route_of,
-                                pos, order, self.limit, step)
-            done += made
+        """The local search to a local optimum (in parts of LS_SCANS targets scanned, so
+        that a long search on a big field still sees the deadline); with ``or_opt``, then
+        or-3opt on every route and the two in turn from the targets the other moved, while
+        either moves any."""
+        paused = search_state(routes, lens, rcost, self.n + 1)
+        left = self.params.max_moves
+        while left > 0 and paused[0][DONE] == 0:
+            left -= local_search_resume(self.cost, self.neigh, routes, lens, pre, rcost,
+                                        route_of, pos, order, self.limit, left, LS_SCANS,
+                                        *paused)
             if self.halt():
                 return
-            if made < step:
-                break
         if self.params.or_opt:
             arr = (routes, lens, pre, rcost, route_of, pos)
             self._alternate(arr, order, None)
