@@ -352,6 +352,8 @@ class _Search:
             made += or_opt_route(self.cost, self.neigh, routes, lens, pre, rcost, route_of, pos,
                                  int(r), self.params.or_opt_len, self.params.max_moves, active,
                                  touched, full)
+            if self.halt():
+                break
         return made, touched
 
     def educate(self, giant: np.ndarray) -> Individual | None:
