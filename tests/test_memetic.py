@@ -167,3 +167,54 @@ def test_a_spent_budget_still_returns_a_valid_plan():
     result = solve(mission, "memetic", time_limit=0.0, seed=1)
     validate(result.plan)
     assert result.iterations == 0 and len(result.history) >= 1
+
+
+class _SpentAfter:
+    """A budget spent after ``looks`` looks at it (no clock: the test cannot be flaky)."""
+
+    def __init__(self, looks: int) -> None:
+        self.looks = looks
+
+    def __call__(self, best: float) -> bool:
+        return self.fraction() >= 1.0
+
+    def fraction(self) -> float:
+        self.looks -= 1
+        return 1.0 if self.looks < 0 else 0.0
+
+
+class _SeedsOnly:
+    """No budget to look at; stops the loop after the seeds."""
+
+    def __call__(self, best: float) -> bool:
+        return True
+
+    def fraction(self) -> None:
+        return None
+
+
+def test_the_seeds_first_local_search_stops_between_parts_once_the_budget_is_spent(monkeypatch):
+    from sprayplan.solvers import memetic
+
+    parts: list[int] = []
+    resume = memetic.local_search_resume
+
+    def counted(*args):  # type: ignore[no-untyped-def]
+        parts.append(args[11])  # max_scans
+        return resume(*args)
+
+    monkeypatch.setattr(memetic, "local_search_resume", counted)
+    rng = np.random.default_rng(3)
+    mission = Mission.build([0, 0, 0], rng.uniform(0, 500, size=(450, 2)), drones=3)
+    params = Params()
+    # no budget while seeding (no loop after it): the seeds' searches take many parts
+    memetic.run(mission, params=params, stop=_SeedsOnly(), seed=0, progress=None,
+                initial=None)
+    assert len(parts) > 3 and set(parts) == {memetic.LS_SCANS}
+    # spent at once: one part, then a valid plan from the partly searched seed
+    parts.clear()
+    res = memetic.run(mission, params=params, stop=_SpentAfter(0), seed=0, progress=None,
+                      initial=None)
+    assert len(parts) == 1
+    validate(res.plan)
+    assert res.iterations == 0

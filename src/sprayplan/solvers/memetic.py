@@ -298,6 +298,8 @@ class _Search:
             order = self.rng.permutation(self.targets)
             self._search(routes, lens, pre, rcost, route_of, pos, order)
             ind = self._from_arrays(routes, lens, rcost)
+            if self.halt():
+                return ind
             value, cut = split_auto(self.cost, ind.giant, self.m, self.limit)
             if not value < ind.makespan * (1 - 1e-12):
                 return ind
