@@ -48,8 +48,7 @@ TARGETS = {("n<=300", 30.0): (0.3, 0.8, "mean <= 0.3 %, no cell above 0.8 %"),
            ("n<=200", 1.0): (1.0, 1.0, "every cell within 1 %")}
 VARIANTS = {"new": memetic.Params(),
             "baseline": memetic.Params(or_opt=False, kick_after=None, walk=False, route_tsp=False,
-                                       near_from=None, child_every=2),
-            "tsp2": memetic.Params(route_tsp_every=2)}
+                                       near_from=None, child_every=2)}
 
 
 def _run(task: tuple[str, str, int, float, int, str, bool]) -> tuple[float, float]:
