@@ -75,6 +75,7 @@ from .params import FromFile
 
 NAME = "memetic"
 SORTIES = "search"
+LS_CHUNK = 300  # local-search moves of one call (a call starts with a full pass)
 LS_SCANS = 500  # targets the local search scans between two looks at the clock
 
 
@@ -308,18 +309,26 @@ class _Search:
 
     def _search(self, routes: np.ndarray, lens: np.ndarray, pre: np.ndarray, rcost: np.ndarray,
                 route_of: np.ndarray, pos: np.ndarray, order: np.ndarray) -> None:
-        """The local search to a local optimum (in parts of LS_SCANS targets scanned, so
-        that a long search on a big field still sees the deadline); with ``or_opt``, then
-        or-3opt on every route and the two in turn from the targets the other moved, while
-        either moves any."""
-        paused = search_state(routes, lens, rcost, self.n + 1)
-        left = self.params.max_moves
-        while left > 0 and paused[0][DONE] == 0:
-            left -= local_search_resume(self.cost, self.neigh, routes, lens, pre, rcost,
-                                        route_of, pos, order, self.limit, left, LS_SCANS,
-                                        *paused)
-            if self.halt():
-                return
+        """The local search to a local optimum, as calls of up to LS_CHUNK moves (each
+        starting with a full pass) run in parts of LS_SCANS targets scanned, so that a long
+        search on a big field still sees the deadline; with ``or_opt``, then or-3opt on
+        every route and the two in turn from the targets the other moved, while either
+        moves any."""
+        done = 0
+        max_moves = self.params.max_moves
+        while done < max_moves:
+            step = min(LS_CHUNK, max_moves - done)
+            paused = search_state(routes, lens, rcost, self.n + 1)
+            made = 0
+            while made < step and paused[0][DONE] == 0:
+                made += local_search_resume(self.cost, self.neigh, routes, lens, pre, rcost,
+                                            route_of, pos, order, self.limit, step - made,
+                                            LS_SCANS, *paused)
+                if self.halt():
+                    return
+            done += made
+            if made < step:
+                break
         if self.params.or_opt:
             arr = (routes, lens, pre, rcost, route_of, pos)
             self._alternate(arr, order, None)
