@@ -31,7 +31,8 @@ def farthest_round_trip(mission: Mission) -> float:
     Uses ``Mission.round_trip_floor``, the round trip itself for straight legs and the
     shortest closed walk when legs may break the triangle inequality (a height model).
     """
-    trips = np.min([mission.round_trip_floor(k) for k in range(mission.m)], axis=0)
+    reps, _ = mission.motion_classes()
+    trips = np.min([mission.round_trip_floor(k) for k in reps], axis=0)
     return float(trips.max())
 
 

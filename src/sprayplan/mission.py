@@ -561,7 +561,12 @@ class Mission:
         target, shape (n,). With straight legs (a metric) it is the single-target round trip;
         with a height model legs may break the triangle inequality, so it is the shortest
         closed walk base -> target -> base over the cost matrix (spray of passed targets included).
+        Kept per motion class.
         """
+        return self._cached(("round trip floor", self.drones[drone].motion_key),
+                            lambda: _readonly(self._round_trip_floor(drone)))
+
+    def _round_trip_floor(self, drone: int) -> np.ndarray:
         vehicle = self.drones[drone].flies_vehicle
         if self.heights is None and not vehicle:
             return self.round_trip_time(drone)
