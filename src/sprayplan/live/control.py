@@ -62,6 +62,7 @@ from .feed import LiveFeed
 from .holdup import hold_allowance, leg_index, replan_hold, taking_off
 from .link import Link, LinkError, upload_verified_all
 from .sorties import Upload, base_sortie
+from .starts import kept_start, planned_trees
 
 log = logging.getLogger("sprayplan")
 EKF_ABS = ML.EKF_POS_HORIZ_ABS | ML.EKF_POS_VERT_ABS
@@ -756,10 +757,7 @@ class MissionControl:
         for st in self.drones:
             if not st.alive or st.phase == "lost":
                 continue
-            d = m.drones[st.k]
-            e, c = fv.endurance(d), fv.tank(d)
-            planned = [x for x in (st.upload.targets if st.upload else ()) if x not in self.sprays]
-            planned += [x for s in st.queue for x in s if x not in self.sprays]
+            planned = planned_trees(self, st)
             heard = st.link.t.heard
             silent = heard is None or (self.clock.now() - heard) / self.clock.scale > 1.0
             if st.phase == "air" and silent:
@@ -784,32 +782,16 @@ class MissionControl:
                     done -= float(legs[i]) + float(self.tau[st.upload.targets[i]])
                     i -= 1
                 kept = list(st.upload.targets[:i + 1])
-                busy.update(x for x in kept if x not in self.sprays)
                 keep[st.k] = (kept, i)
-                ready = done + float(self._legs(st.k, kept)[-1]) + fv.swap_time(d)
                 self._low.pop(st.k, None)
                 lows.add(st.k)
-                starts.append(Start(st.k, ready, 0, self.fp[0].copy(), e, c, 1.0,
-                                    [x for x in planned if x not in busy], ready))
+                starts.append(kept_start(self, st, t, kept, done, planned, busy, low=True))
                 continue
             if cm is not None and st.upload is not None:
                 i, done = cm
                 kept = list(st.upload.targets[:i + 1])
-                fresh = [x for x in kept if x not in self.sprays]
-                busy.update(fresh)
-                b = st.battery - (done - st.leg_t0)
-                now, agrees = self._battery(st, t)
-                if not agrees:
-                    # plan on the report's lower bound less one percent, its resolution: the
-                    # battery check's later lower bounds then never call this plan short
-                    b = min(b, now - (done - t) - e / 100.0)
-                tank = st.tank - float(sum(self.dose[x] for x in fresh))
-                node = kept[-1] + 1
                 keep[st.k] = (kept, i)
-                heading = m.turn_extra(st.k, [0, *(x + 1 for x in kept)])[1]
-                starts.append(Start(st.k, done, node, self.fp[node].copy(), b, tank, 1.0,
-                                    [x for x in planned if x not in busy], done,
-                                    heading=heading))
+                starts.append(kept_start(self, st, t, kept, done, planned, busy))
                 continue
             starts.append(self._base_start(st, t, planned, busy))
         pool = [x for x in range(m.n) if x not in self.sprays and x not in busy]

@@ -22,13 +22,13 @@ import time
 from typing import TYPE_CHECKING
 
 from ..errors import InfeasibleError
-from ..sim import fleet_view as fv
 from ..sim.engine import ReplanRecord
 from ..sim.replan import Start, replan
 from ._mav import ML
 from .emulator import COPTER_MODES
 from .link import LinkError, command_all
 from .sorties import Upload, base_sortie
+from .starts import kept_start, planned_trees
 
 if TYPE_CHECKING:
     from .control import MissionControl, _Drone
@@ -213,9 +213,7 @@ def replan_hold(mc: MissionControl, why: str, forced: set[int], wall0: float) ->
         if not st.alive or st.phase == "lost":
             continue
         d = m.drones[st.k]
-        e, c = fv.endurance(d), fv.tank(d)
-        planned = [x for x in (st.upload.targets if st.upload else ()) if x not in mc.sprays]
-        planned += [x for s in st.queue for x in s if x not in mc.sprays]
+        planned = planned_trees(mc, st)
         if st.phase == "hold" and st.upload is not None:
             up = st.upload
             i = st.next_idx
@@ -225,33 +223,17 @@ def replan_hold(mc: MissionControl, why: str, forced: set[int], wall0: float) ->
                     f"{mc.sprays[up.targets[i]].drone + 1} meanwhile"
                 mc._home(st, st.link.vehicle_time(), why_home)
                 forced.add(st.k)
-                ready = st.home_eta + fv.swap_time(d) if st.alive else t
-                if st.alive:
-                    starts.append(Start(st.k, ready, 0, mc.fp[0].copy(), e, c, 1.0,
-                                        planned, ready))
+                if st.alive:  # full at the base after its RTL and a swap
+                    starts.append(mc._base_start(st, t, planned, busy))
                 continue
             x = up.targets[i]
             t_go = t + allow
             done = t_go + float(d.travel_time(st.point, mc.fp[x + 1])) + float(mc.tau[x])
-            kept = list(up.targets[:i + 1])
-            fresh = [y for y in kept if y not in mc.sprays]
-            busy.update(fresh)
-            keep[st.k] = kept
-            b = st.battery - (done - st.leg_t0)
-            now, agrees = mc._battery(st, t)
-            if not agrees:
-                b = min(b, now - (done - t) - e / 100.0)
-            tank = st.tank - float(sum(mc.dose[y] for y in fresh))
-            if st.k in mc._low:  # low battery: home after that tree, then a swap
-                mc._low.pop(st.k, None)
+            kept = keep[st.k] = list(up.targets[:i + 1])
+            low = mc._low.pop(st.k, None) is not None  # low battery: home after that tree
+            if low:
                 lows.add(st.k)
-                ready = done + float(m.time_matrix(st.k)[x + 1, 0]) + fv.swap_time(d)
-                starts.append(Start(st.k, ready, 0, mc.fp[0].copy(), e, c, 1.0,
-                                    [y for y in planned if y not in busy], ready))
-                continue
-            heading = m.turn_extra(st.k, [0, *(y + 1 for y in kept)])[1]
-            starts.append(Start(st.k, done, x + 1, mc.fp[x + 1].copy(), b, tank, 1.0,
-                                [y for y in planned if y not in busy], done, heading=heading))
+            starts.append(kept_start(mc, st, t, kept, done, planned, busy, low=low))
             continue
         starts.append(mc._base_start(st, t, planned, busy))
     pool = [x for x in range(m.n) if x not in mc.sprays and x not in busy]
