@@ -3,6 +3,9 @@ vehicle flying in AUTO, against the emulator over UDP on 127.0.0.1."""
 
 from __future__ import annotations
 
+import threading
+from typing import Any
+
 import numpy as np
 import pytest
 
@@ -15,7 +18,7 @@ from sprayplan.options import MissionOptions
 from sprayplan.plan import Plan
 
 from .geo_data import BASE_L93, l93_csv, survey
-from .test_live import COLUMNS, _assert_every_tree_once, _fly
+from .test_live import COLUMNS, SCALE, _assert_every_tree_once, _fly
 
 DRONE = Drone(speed=5.0, endurance=250.0, reserve=30.0, swap_time=20.0, motion="vehicle")
 AUTO, BRAKE, RTL = COPTER_MODES["AUTO"], COPTER_MODES["BRAKE"], COPTER_MODES["RTL"]
@@ -131,3 +134,63 @@ def test_a_crash_near_the_ground_away_from_the_base_is_no_landing(plan: Plan) ->
                                       and e["t"] < 60.0 for e in mc.log)
     assert any(e["type"] == "fail" and "from the base" in e["message"] for e in mc.log)
     _assert_every_tree_once(plan, mc, vs, h)
+
+
+def _fail_after_launch(monkeypatch: pytest.MonkeyPatch, k: int, after: float) -> None:
+    """The operator fails drone k ``after`` vehicle seconds into its sortie (fault times
+    are the emulator's from its start: how long the ground checks take varies with load)."""
+    from sprayplan.live.control import MissionControl
+
+    orig = MissionControl._launch
+
+    def launch(self: MissionControl, st: Any, now: float) -> None:
+        orig(self, st, now)
+        if st.k == k:
+            threading.Timer(after / SCALE, self.commands.put, args=(f"fail {k + 1}",)).start()
+
+    monkeypatch.setattr(MissionControl, "_launch", launch)
+
+
+def test_the_hold_point_is_where_the_vehicle_came_to_rest(
+        plan: Plan, monkeypatch: pytest.MonkeyPatch) -> None:
+    """A report slow enough to count as rest may still come while the vehicle brakes (a
+    real one's velocity is noisy; here the threshold is raised to make it likely): the leg
+    resumed after the hold starts where the vehicle held, as its reports during the hold
+    give it, so its time is the one it flew (the checker recomputes it from that point)."""
+    from sprayplan.live import holdup
+
+    monkeypatch.setattr(holdup, "REST_SPEED", 1.5)
+    _fail_after_launch(monkeypatch, 1, 20.0)
+    mc, vs, h = _fly(plan, [Faults(), Faults(), Faults()], upload="hold")
+    assert any(e["type"] == "resume" for e in mc.log)
+    _assert_every_tree_once(plan, mc, vs, h)
+
+
+def test_a_drone_holding_short_of_battery_flies_home_from_where_it_holds(plan: Plan) -> None:
+    """Held on its leg to a tree (a low-battery decision taken late finds it there): it
+    resumes only when its battery covers that tree, the flight home from it and the
+    reserve; else it flies home from the hold (RTL) when that way is the shorter one."""
+    from sprayplan.live.control import MissionControl, _Drone
+    from sprayplan.live.holdup import home_now
+    from sprayplan.sim import fleet_view as fv
+
+    m = plan.mission
+    mc = MissionControl.__new__(MissionControl)
+    mc.mission = m
+    mc.fp = fp = np.asarray(m.flight_points, dtype=np.float64)
+    tau = np.asarray(m.hold_time, dtype=np.float64)
+    a, b = plan.routes[0].sorties[0][:2]
+    st = _Drone(0, None, [])  # type: ignore[arg-type]
+    seen = set()
+    for lam in (0.1, 0.5, 0.9):  # stopped along the leg from tree a to tree b
+        st.point = fp[a + 1] + lam * (fp[b + 1] - fp[a + 1])
+        done = 10.0 + float(DRONE.travel_time(st.point, fp[b + 1])) + float(tau[b])
+        on = done - 10.0 + float(m.route_leg_times(0, [0, a + 1, b + 1, 0])[-1])
+        rtl = fv.rtl_time(m, 0, st.point)
+        for have in (on + DRONE.reserve + 0.5, on + DRONE.reserve - 0.5):
+            mc._battery = lambda st, t, have=have: (have, False)  # type: ignore[method-assign]
+            why = home_now(mc, st, 10.0, [a, b], done)
+            home = have < on + DRONE.reserve and rtl < on
+            assert (why is not None) == home, (lam, have, on, rtl)
+            seen.add(home)
+    assert seen == {True, False}

@@ -21,7 +21,10 @@ import math
 import time
 from typing import TYPE_CHECKING
 
+import numpy as np
+
 from ..errors import InfeasibleError
+from ..sim import fleet_view as fv
 from ..sim.engine import ReplanRecord
 from ..sim.replan import Start, replan
 from ._mav import ML
@@ -145,26 +148,47 @@ def stop_all(mc: MissionControl, drones: list[_Drone]) -> list[_Drone]:
     return [st for st in held if st.alive and st.phase == "hold"]
 
 
+def rest_point(mc: MissionControl, st: _Drone) -> None:
+    """The point a drone stopped in the air holds: the last position it reported before it
+    resumes. The report that counted as rest (slower than ``REST_SPEED``) may have come a
+    moment before the vehicle was still, so the stopped leg is made to end here: the leg it
+    resumes starts where it really did."""
+    last = st.segments[-1] if st.segments else None
+    if st.node is not None or st.lla is None or last is None or last.kind != "fly" \
+            or last.node1 is not None or _moved(last.p1, st.point):
+        return  # at a node (its point is the node's), or no stopped leg to end there
+    p = mc._position(st)
+    if _moved(p, st.point, REST_SPEED * 1.0):
+        return  # more than a second at rest speed: not the end of its stop; the stop's point
+    last.p1, st.point = p.copy(), p.copy()
+
+
+def _moved(a: np.ndarray, b: np.ndarray, within: float = 1e-9) -> bool:
+    return bool(np.linalg.norm(np.asarray(a, dtype=np.float64) - b) > within)
+
+
 def resume_all(mc: MissionControl, jobs: list[tuple[_Drone, Upload]]) -> None:
     """Set each holding drone's current item (the one it flies to) and resume AUTO; the hold
     is recorded up to the acknowledgement. A drone that refuses is sent home."""
     if not jobs:
         return
     cur = [int(st.link.t.current or 1) for st, _ in jobs]
+    # each within the hold's bound (the others hold meanwhile, their batteries draining)
     res = command_all([(st.link, ML.MAV_CMD_DO_SET_MISSION_CURRENT, [float(c)])
-                       for (st, _), c in zip(jobs, cur, strict=True)])
+                       for (st, _), c in zip(jobs, cur, strict=True)],
+                      timeout=HOLD_VEHICLE_TIMEOUT)
     go = []
     for (st, up), r in zip(jobs, res, strict=True):
         if r != ML.MAV_RESULT_ACCEPTED:
-            mc._home(st, st.link.vehicle_time(), "refused to set its current item")
+            mc._home(st, st.link.vehicle_time(), "refused (or did not acknowledge) its current item")
         else:
             go.append((st, up))
     res = command_all([(st.link, ML.MAV_CMD_DO_SET_MODE,
                         [float(ML.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED), float(COPTER_MODES["AUTO"])])
-                       for st, _ in go])
+                       for st, _ in go], timeout=HOLD_VEHICLE_TIMEOUT)
     for (st, up), r in zip(go, res, strict=True):
         if r != ML.MAV_RESULT_ACCEPTED:
-            mc._home(st, st.link.vehicle_time(), "refused AUTO")
+            mc._home(st, st.link.vehicle_time(), "refused (or did not acknowledge) AUTO")
             continue
         t = st.link.reply_time
         # what it sent before the acknowledgement's time is of the hold; from that time on
@@ -173,12 +197,32 @@ def resume_all(mc: MissionControl, jobs: list[tuple[_Drone, Upload]]) -> None:
         if not st.alive or st.phase != "hold":
             mc.note(t, "resume", st.k, f"drone {st.k + 1} not resumed: it is {st.phase}")
             continue
+        rest_point(mc, st)
         t0 = st.leg_t0
         mc._seg(st, "hold", t0, max(t, t0), st.point, st.point, st.node, st.node)
         mc._holds.append(max(0.0, t - t0))
         st.phase, st.leg_t0, st.upload, st.since = "air", max(t, t0), up, max(t, t0)
         mc.note(t, "resume", st.k, f"drone {st.k + 1} resumed (AUTO) at item {st.link.t.current}"
                 f" after holding {t - t0:.1f} s")
+
+
+def home_now(mc: MissionControl, st: _Drone, t: float, kept: list[int], done: float
+             ) -> str | None:
+    """Why drone st, holding at t, should fly home from there (RTL) rather than resume: its
+    battery (``MissionControl._battery``) does not cover the tree of its leg, done at
+    ``done``, the flight home from it (as flown) and the reserve, and the RTL from where it
+    holds is the shorter way home. None: it resumes."""
+    d = mc.mission.drones[st.k]
+    have, _ = mc._battery(st, t)
+    on = (done - t) + float(mc._legs(st.k, kept)[-1])
+    if have >= on + fv.reserve(d):
+        return None
+    rtl = fv.rtl_time(mc.mission, st.k, st.point)
+    if rtl >= on:
+        return None  # no shorter way home: it finishes that tree, then flies home
+    return (f"battery {have:.0f} s is below the {on + fv.reserve(d):.0f} s that "
+            f"{mc.mission.label(kept[-1])}, the flight home from it and the reserve need; "
+            f"home from where it holds ({rtl:.0f} s)")
 
 
 def replan_hold(mc: MissionControl, why: str, forced: set[int], wall0: float) -> bool:
@@ -229,7 +273,16 @@ def replan_hold(mc: MissionControl, why: str, forced: set[int], wall0: float) ->
             x = up.targets[i]
             t_go = t + allow
             done = t_go + float(d.travel_time(st.point, mc.fp[x + 1])) + float(mc.tau[x])
-            kept = keep[st.k] = list(up.targets[:i + 1])
+            kept = list(up.targets[:i + 1])
+            short = home_now(mc, st, t, kept, done)
+            if short is not None:  # (a low-battery decision taken late: it flew on since)
+                mc._low.pop(st.k, None)
+                mc._home(st, st.link.vehicle_time(), short)
+                forced.add(st.k)
+                if st.alive:
+                    starts.append(mc._base_start(st, t, planned, busy))
+                continue
+            keep[st.k] = kept
             low = mc._low.pop(st.k, None) is not None  # low battery: home after that tree
             if low:
                 lows.add(st.k)
