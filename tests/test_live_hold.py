@@ -12,7 +12,7 @@ import pytest
 from sprayplan import validate
 from sprayplan.fleet import Drone
 from sprayplan.io import read_mission
-from sprayplan.live import Faults
+from sprayplan.live import Faults, FlyOptions, ScaledClock, holdup
 from sprayplan.live.emulator import COPTER_MODES
 from sprayplan.options import MissionOptions
 from sprayplan.plan import Plan
@@ -93,6 +93,7 @@ def _low_decision(plan: Plan, have: float) -> str:
     m = plan.mission
     mc = MissionControl.__new__(MissionControl)
     mc.mission, mc.feed, mc.log, mc._holds, mc._low, mc._pending = m, None, [], [], {}, []
+    mc.opt, mc.clock = FlyOptions(upload="hold"), ScaledClock(1.0)
     mc.tau = np.asarray(m.hold_time, dtype=np.float64)
     mc.fp = np.asarray(m.flight_points, dtype=np.float64)
     calls: list[str] = []
@@ -115,7 +116,8 @@ def test_low_battery_in_hold_mode_is_decided_on_the_flown_times(plan: Plan) -> N
     nodes = [0, a + 1, b + 1, 0]
     flown = m.route_leg_times(0, nodes)[1:]  # T_a -> T_b, T_b -> base, turning as flown
     ninety = m.leg_times(0, np.asarray(nodes[1:-1]), np.asarray(nodes[2:]))
-    fixed = float(tau[a] + tau[b]) + 3.0 + DRONE.reserve  # sprays, the hold allowance, reserve
+    allow = holdup.STOP_S + FlyOptions().budget + holdup.UPLOAD_WALL  # before any hold, x1
+    fixed = float(tau[a] + tau[b]) + allow + DRONE.reserve  # sprays, the hold, the reserve
     true_need, ninety_need = fixed + float(flown.sum()), fixed + float(ninety.sum())
     eps = 0.25 * abs(true_need - ninety_need)
     assert eps > 0.01  # the two disagree between true_need - eps and true_need + eps
@@ -157,8 +159,6 @@ def test_the_hold_point_is_where_the_vehicle_came_to_rest(
     real one's velocity is noisy; here the threshold is raised to make it likely): the leg
     resumed after the hold starts where the vehicle held, as its reports during the hold
     give it, so its time is the one it flew (the checker recomputes it from that point)."""
-    from sprayplan.live import holdup
-
     monkeypatch.setattr(holdup, "REST_SPEED", 1.5)
     _fail_after_launch(monkeypatch, 1, 20.0)
     mc, vs, h = _fly(plan, [Faults(), Faults(), Faults()], upload="hold")
@@ -194,3 +194,21 @@ def test_a_drone_holding_short_of_battery_flies_home_from_where_it_holds(plan: P
             assert (why is not None) == home, (lam, have, on, rtl)
             seen.add(home)
     assert seen == {True, False}
+
+
+def test_the_first_hold_is_allowed_the_replan_at_the_clock_speed() -> None:
+    """Before any hold, a hold is expected to last a stop plus the re-plan's budget and the
+    uploads' wall time at the clock's speed: at 30 times real speed a few wall tenths of a
+    second are seconds of flight, which a low-battery decision must count."""
+    from sprayplan.live.control import MissionControl
+
+    mc = MissionControl.__new__(MissionControl)
+    mc.opt, mc._holds = FlyOptions(upload="hold"), []
+    allow = []
+    for scale in (1.0, 30.0):
+        mc.clock = ScaledClock(scale)
+        allow.append(holdup.hold_allowance(mc))
+    assert allow[0] >= holdup.STOP_S
+    assert allow[1] >= holdup.STOP_S + (FlyOptions().budget + holdup.UPLOAD_WALL) * 30.0
+    mc._holds = [4.0, 12.5]  # then the longest of the recent holds
+    assert holdup.hold_allowance(mc) == 12.5

@@ -38,6 +38,8 @@ if TYPE_CHECKING:
 
 REST_SPEED = 0.05  # m/s: a vehicle reporting less is at rest
 HOLD_VEHICLE_TIMEOUT = 15.0  # vehicle seconds a stop, or a step of an upload, may take
+STOP_S = 3.0  # vehicle seconds of a stop from cruise to rest, and the resume
+UPLOAD_WALL = 0.2  # wall seconds the uploads and read-backs of a hold take, about
 
 
 def leg_index(st: _Drone) -> int | None:
@@ -61,8 +63,11 @@ def taking_off(st: _Drone) -> bool:
 
 
 def hold_allowance(mc: MissionControl) -> float:
-    """Vehicle seconds a hold is expected to last (the longest of the recent ones)."""
-    return max(mc._holds[-8:], default=3.0)
+    """Vehicle seconds a hold is expected to last: the longest of the recent ones; before
+    any, a stop and the re-plan's budget and the uploads' wall time at the clock's speed
+    (at 30 times real speed a tenth of a wall second is 3 s of flight)."""
+    first = STOP_S + (mc.opt.budget + UPLOAD_WALL) * mc.clock.scale
+    return max(mc._holds[-8:], default=first)
 
 
 def _at_rest(msg: object) -> bool:
