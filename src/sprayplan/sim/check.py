@@ -24,7 +24,8 @@ Guarantees checked:
   live logs) ends at the base and takes the RTL time from that point (``fleet_view.rtl_time``);
 - a leg cut in the air has flown what its duration allows (the paper's straight legs), or
   (flight-height or vehicle model) stopped on its leg where its time fraction puts it and is
-  finished by its rest;
+  finished by its rest, or is no further from its start than its time allows, its end a
+  reported position good to ``AIR_POINT_EPS``;
   a swap shorter than the swap time is the last segment, cut short by the drone's failure.
 Landings below the reserve are listed (a drone whose drain rose may have no better way home).
 """
@@ -37,6 +38,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from ..fleet import Drone
 from . import fleet_view as fv
 from .engine import History, Segment
 
@@ -54,7 +56,7 @@ class HistoryReport:
 
 
 # m: a horizontal move this short from or to a point in the air (a reported position,
-# 1e-7 degrees) sets no heading
+# 1e-7 degrees) sets no heading; a cut leg's reported end is good to this much
 AIR_POINT_EPS = 0.05
 
 def _drain(steps: list[tuple[float, float]], a: float, b: float) -> float:
@@ -301,6 +303,16 @@ def _check_leg(h: History, k: int, i: int, fp: np.ndarray, tol: float, out: list
         if not _close(straight, dur, tol):
             out.append(f"{where}: a leg cut in the air after {dur:.3f} s has flown "
                        f"{straight:.3f} s of it")
-    elif straight > dur + tol * max(1.0, dur):
+    elif _reported_straight(d, s.p0, s.p1) > dur + tol * max(1.0, dur):
         out.append(f"{where}: a leg cut in the air after {dur:.3f} s is {straight:.3f} s "
                    "of straight flight from its start")
+
+
+def _reported_straight(d: Drone, p0: np.ndarray, p1: np.ndarray) -> float:
+    """Seconds of straight flight from p0 to p1, a reported position: p1 is taken the
+    report's resolution (``AIR_POINT_EPS``) nearer to p0, where the vehicle may have been."""
+    gap = float(np.linalg.norm(np.asarray(p1, dtype=np.float64) - p0))
+    if gap <= AIR_POINT_EPS:
+        return 0.0
+    q = p1 - (np.asarray(p1, dtype=np.float64) - p0) * (AIR_POINT_EPS / gap)
+    return float(d.travel_time(p0, q))
