@@ -212,3 +212,27 @@ def test_the_first_hold_is_allowed_the_replan_at_the_clock_speed() -> None:
     assert allow[1] >= holdup.STOP_S + (FlyOptions().budget + holdup.UPLOAD_WALL) * 30.0
     mc._holds = [4.0, 12.5]  # then the longest of the recent holds
     assert holdup.hold_allowance(mc) == 12.5
+
+
+def test_a_link_whose_clock_runs_behind_is_not_taken_for_silent_while_it_stops(
+        plan: Plan, monkeypatch: pytest.MonkeyPatch) -> None:
+    """Each link's vehicle time has its own offset, fixed when it was first read (a loaded
+    ground station reads the links at different moments): drone 2's runs 8 s behind the
+    others'. Heard all along, it is not lost while it is stopped for a re-plan."""
+    from sprayplan.live.link import Link
+
+    orig = Link._stamp
+
+    def stamp(self: Link, msg: Any) -> float:
+        t = orig(self, msg)
+        if getattr(msg, "time_boot_ms", None) is not None and self.sysid == 2:
+            self._vt = t = t - 8.0
+        return t
+
+    monkeypatch.setattr(Link, "_stamp", stamp)
+    _fail_after_launch(monkeypatch, 2, 15.0)
+    mc, vs, _ = _fly(plan, [Faults(), Faults(), Faults()], upload="hold")
+    assert any(v.holds for v in vs) and any(e["type"] == "resume" for e in mc.log)
+    assert not any(e["type"] == "lost" for e in mc.log), \
+        [e["message"] for e in mc.log if e["type"] == "lost"]
+    assert 1 not in mc.failed

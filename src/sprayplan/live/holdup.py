@@ -134,10 +134,15 @@ def stop_all(mc: MissionControl, drones: list[_Drone]) -> list[_Drone]:
                     continue
                 late_v = st.link.vehicle_time() - t_start[st.k] > HOLD_VEHICLE_TIMEOUT
                 # silence by the other vehicles' clocks (all links were just read, so a
-                # loaded ground station takes no one for silent); by ours when none is heard
+                # loaded ground station takes no one for silent) and by ours since it was
+                # last heard (each link's clock has its own offset, fixed at its first read:
+                # under load they differ by seconds); by ours alone when no other is heard
                 others = [o.link.vehicle_time() for o in mc.drones
                           if o.alive and o is not st and o.link.t.heard is not None]
-                gap = max(others) - st.link.vehicle_time() if others else mc.clock.now() - c0
+                heard = st.link.t.heard
+                since = mc.clock.now() - (c0 if heard is None else max(heard, c0))
+                gap = min(max(others) - st.link.vehicle_time(), since) if others else \
+                    mc.clock.now() - c0
                 silent = gap > min(mc.opt.link_timeout, HOLD_VEHICLE_TIMEOUT) and (
                     bool(others) or gap / mc.clock.scale > 1.0)
                 if st.k in waiting and (late_v or silent):
