@@ -39,3 +39,39 @@ def test_a_cut_at_a_reported_position_by_its_resolution_is_no_flight(vehicle) ->
     moved = np.array([0.0, 1.0, 0.0])  # a metre in no time: still an error
     rep = check_history(_cut_at_launch(h, 0, moved), tol=1e-3)
     assert any("drone 0 segment 0" in v and "straight flight" in v for v in rep.violations)
+
+
+def _held_by_its_node(h, k: int, above: float, leg: float):  # type: ignore[no-untyped-def]
+    """Drone k stopped on its take-off leg ``above`` metres over its first tree's point,
+    held 1 s, then flew on to it in ``leg`` seconds; it failed there."""
+    first = h.segments[k][0]
+    x = int(first.node1)
+    q = np.asarray(h.plan.mission.flight_points[x], dtype=np.float64) + np.array([0.0, 0.0, above])
+    t1 = first.t1 - 0.5
+    cut = dataclasses.replace(first, t1=t1, p1=q, node1=None, battery1=first.battery0 - (t1 - first.t0))
+    hold = dataclasses.replace(cut, kind="hold", t0=t1, t1=t1 + 1.0, p0=q, p1=q, node0=None,
+                               node1=None, battery0=cut.battery1, battery1=cut.battery1 - 1.0)
+    on = dataclasses.replace(hold, kind="fly", t0=hold.t1, t1=hold.t1 + leg, node1=x,
+                             p1=first.p1, battery0=hold.battery1, battery1=hold.battery1 - leg)
+    segs = [list(s) for s in h.segments]
+    segs[k] = [cut, hold, on]
+    return dataclasses.replace(h, segments=segs, failed={**h.failed, k: on.t1})
+
+
+def test_a_leg_from_a_hold_a_report_away_from_its_node_is_that_node(vehicle) -> None:  # type: ignore[no-untyped-def]
+    """Stopped within a report's resolution of the node it flew to, the vehicle has reached
+    it: the leg on from the hold takes no time (or what the straight line takes); from
+    further away it takes the straight flight time, as before."""
+    h = simulate(vehicle)
+    d = vehicle.mission.drones[0]
+
+    def errors(above: float, leg: float) -> list[str]:
+        rep = check_history(_held_by_its_node(h, 0, above, leg), tol=1e-3)
+        return [v for v in rep.violations if "drone 0 segment" in v]
+
+    near = float(d.travel_time(np.zeros(3), np.array([0.0, 0.0, 0.04])))
+    assert errors(0.04, 0.0) == [] and errors(0.04, near) == []
+    assert errors(0.04, near + 0.05)  # slower than the straight line from there
+    far = float(d.travel_time(np.zeros(3), np.array([0.0, 0.0, 0.5])))
+    assert errors(0.5, far) == []
+    assert errors(0.5, 0.0)  # half a metre in no time

@@ -19,7 +19,8 @@ Guarantees checked:
   ended at;
 - a hold (live logs: stopped in the air for a new mission) stays where it is; the leg cut
   by that stop ended no further from either end of its leg than the whole leg takes; the
-  leg after the hold, from rest at that point, takes the straight flight time from there;
+  leg after the hold, from rest at that point, takes the straight flight time from there
+  (from a report within ``AIR_POINT_EPS`` of its node, the node itself: at most that);
 - an RTL (the vehicle's return from rest at a point in the air, a spray point's or not, in
   live logs) ends at the base and takes the RTL time from that point (``fleet_view.rtl_time``);
 - a leg cut in the air has flown what its duration allows (the paper's straight legs), or
@@ -126,6 +127,10 @@ def check_history(h: History, tol: float = 1e-6) -> HistoryReport:
 
 def _off(a: np.ndarray, b: np.ndarray) -> bool:
     return bool(np.linalg.norm(np.asarray(a, dtype=np.float64) - b) > 1e-6)
+
+
+def _off_by(a: np.ndarray, b: np.ndarray, eps: float) -> bool:
+    return bool(np.linalg.norm(np.asarray(a, dtype=np.float64) - b) > eps)
 
 
 def _pt(p: np.ndarray) -> str:
@@ -270,6 +275,8 @@ def _check_leg(h: History, k: int, i: int, fp: np.ndarray, tol: float, out: list
             want = float(mission.route_leg_times(k, [s.leg_from, s.node1], course)[0])
         else:  # straight from a point in the air
             got, want = dur, float(d.travel_time(s.p0, fp[s.node1]))
+            if not _off_by(s.p0, fp[s.node1], AIR_POINT_EPS) and -tol <= got <= want + tol:
+                want = got  # from a report that close to the node: the node, or on the way
             rest = i > 0 and segs[i - 1].kind == "hold"  # from rest, where it held
             if not rest and (mission.heights is not None or mission.motion == "vehicle"):
                 out.append(f"{where} flies straight from a point in the air: with the "
