@@ -10,9 +10,12 @@ goes on along the leg it was stopped on (the same items in the new mission, so t
 clearance-checked path) and the new mission replaces what comes after that leg's tree.
 
 A drone whose new mission is refused or reads back different is never resumed: it is sent
-home (RTL) from where it holds and its trees go to the others. The record gets the leg cut
-where the drone came to rest, a ``hold`` segment, and a leg from that point at rest to the
-tree (the checker times it from rest, as the emulator flies it).
+home (RTL) from where it holds and its trees go to the others; so is one whose battery no
+longer covers its leg's tree, the way home and the reserve when the RTL from the hold is
+the shorter way (a low-battery decision the re-plan came late for). The record gets the leg
+cut where the drone came to rest (its last report before it resumes), a ``hold`` segment,
+and a leg from that point at rest to the tree (the checker times it from rest, as the
+emulator flies it).
 """
 
 from __future__ import annotations
