@@ -34,16 +34,20 @@ def plan(tmp_path_factory: pytest.TempPathFactory) -> Plan:
     return validate(Plan.from_sorties(m, [[ids[0:4]], [ids[4:8]], [ids[8:12]]]))
 
 
-def test_a_replan_during_a_leg_holds_uploads_and_resumes(plan: Plan) -> None:
-    """Drone 2 crashes mid-sortie: the others are stopped (BRAKE), get their new missions
+def test_a_replan_during_a_leg_holds_uploads_and_resumes(
+        plan: Plan, monkeypatch: pytest.MonkeyPatch) -> None:
+    """Drone 2 is failed mid-sortie (by the operator, 45 s into its sortie: a fault's time
+    is the emulator's from its start, and the ground checks before the launches take a
+    varying time under load): the others are stopped (BRAKE), get their new missions
     while they hold, then resume (AUTO). The emulators refuse any upload in AUTO in the air
     (none came), and the log, with its hold segments, passes the history checker."""
-    strict = [Faults(strict_uploads=True), Faults(strict_uploads=True, crash_at=45.0),
+    _fail_after_launch(monkeypatch, 1, 45.0)
+    strict = [Faults(strict_uploads=True), Faults(strict_uploads=True),
               Faults(strict_uploads=True)]
     mc, vs, h = _fly(plan, strict, upload="hold")
     assert all(not v.auto_uploads for v in vs)
     airborne = [u for v in vs for u in v.uploads if u[1]]
-    assert airborne, "no mission went up in the air"
+    assert airborne, _story(mc)
     for v in vs:  # each upload in the air came between a BRAKE and the next AUTO
         for t, air, _, _ in v.uploads:
             if air:
@@ -160,10 +164,15 @@ def test_the_hold_point_is_where_the_vehicle_came_to_rest(
     resumed after the hold starts where the vehicle held, as its reports during the hold
     give it, so its time is the one it flew (the checker recomputes it from that point)."""
     monkeypatch.setattr(holdup, "REST_SPEED", 1.5)
-    _fail_after_launch(monkeypatch, 1, 20.0)
+    _fail_after_launch(monkeypatch, 1, 45.0)
     mc, vs, h = _fly(plan, [Faults(), Faults(), Faults()], upload="hold")
-    assert any(e["type"] == "resume" for e in mc.log)
+    assert any(e["type"] == "resume" for e in mc.log), _story(mc)
     _assert_every_tree_once(plan, mc, vs, h)
+
+
+def _story(mc: Any) -> list[str]:
+    return [f"{e['t']:.1f} {e['message']}" for e in mc.log
+            if e["type"] in ("fail", "home", "lost", "replan", "resume", "launch")]
 
 
 def test_a_drone_holding_short_of_battery_flies_home_from_where_it_holds(plan: Plan) -> None:
@@ -230,9 +239,9 @@ def test_a_link_whose_clock_runs_behind_is_not_taken_for_silent_while_it_stops(
         return t
 
     monkeypatch.setattr(Link, "_stamp", stamp)
-    _fail_after_launch(monkeypatch, 2, 15.0)
+    _fail_after_launch(monkeypatch, 2, 45.0)
     mc, vs, _ = _fly(plan, [Faults(), Faults(), Faults()], upload="hold")
-    assert any(v.holds for v in vs) and any(e["type"] == "resume" for e in mc.log)
+    assert any(v.holds for v in vs) and any(e["type"] == "resume" for e in mc.log), _story(mc)
     assert not any(e["type"] == "lost" for e in mc.log), \
         [e["message"] for e in mc.log if e["type"] == "lost"]
     assert 1 not in mc.failed
