@@ -3,19 +3,22 @@ vehicle flying in AUTO, against the emulator over UDP on 127.0.0.1."""
 
 from __future__ import annotations
 
+import threading
+from typing import Any
+
 import numpy as np
 import pytest
 
 from sprayplan import validate
 from sprayplan.fleet import Drone
 from sprayplan.io import read_mission
-from sprayplan.live import Faults
+from sprayplan.live import Faults, FlyOptions, ScaledClock, holdup
 from sprayplan.live.emulator import COPTER_MODES
 from sprayplan.options import MissionOptions
 from sprayplan.plan import Plan
 
 from .geo_data import BASE_L93, l93_csv, survey
-from .test_live import COLUMNS, _assert_every_tree_once, _fly
+from .test_live import COLUMNS, SCALE, _assert_every_tree_once, _fly
 
 DRONE = Drone(speed=5.0, endurance=250.0, reserve=30.0, swap_time=20.0, motion="vehicle")
 AUTO, BRAKE, RTL = COPTER_MODES["AUTO"], COPTER_MODES["BRAKE"], COPTER_MODES["RTL"]
@@ -31,16 +34,20 @@ def plan(tmp_path_factory: pytest.TempPathFactory) -> Plan:
     return validate(Plan.from_sorties(m, [[ids[0:4]], [ids[4:8]], [ids[8:12]]]))
 
 
-def test_a_replan_during_a_leg_holds_uploads_and_resumes(plan: Plan) -> None:
-    """Drone 2 crashes mid-sortie: the others are stopped (BRAKE), get their new missions
+def test_a_replan_during_a_leg_holds_uploads_and_resumes(
+        plan: Plan, monkeypatch: pytest.MonkeyPatch) -> None:
+    """Drone 2 is failed mid-sortie (by the operator, 45 s into its sortie: a fault's time
+    is the emulator's from its start, and the ground checks before the launches take a
+    varying time under load): the others are stopped (BRAKE), get their new missions
     while they hold, then resume (AUTO). The emulators refuse any upload in AUTO in the air
     (none came), and the log, with its hold segments, passes the history checker."""
-    strict = [Faults(strict_uploads=True), Faults(strict_uploads=True, crash_at=45.0),
+    _fail_after_launch(monkeypatch, 1, 45.0)
+    strict = [Faults(strict_uploads=True), Faults(strict_uploads=True),
               Faults(strict_uploads=True)]
     mc, vs, h = _fly(plan, strict, upload="hold")
     assert all(not v.auto_uploads for v in vs)
     airborne = [u for v in vs for u in v.uploads if u[1]]
-    assert airborne, "no mission went up in the air"
+    assert airborne, _story(mc)
     for v in vs:  # each upload in the air came between a BRAKE and the next AUTO
         for t, air, _, _ in v.uploads:
             if air:
@@ -90,6 +97,7 @@ def _low_decision(plan: Plan, have: float) -> str:
     m = plan.mission
     mc = MissionControl.__new__(MissionControl)
     mc.mission, mc.feed, mc.log, mc._holds, mc._low, mc._pending = m, None, [], [], {}, []
+    mc.opt, mc.clock = FlyOptions(upload="hold"), ScaledClock(1.0)
     mc.tau = np.asarray(m.hold_time, dtype=np.float64)
     mc.fp = np.asarray(m.flight_points, dtype=np.float64)
     calls: list[str] = []
@@ -112,7 +120,8 @@ def test_low_battery_in_hold_mode_is_decided_on_the_flown_times(plan: Plan) -> N
     nodes = [0, a + 1, b + 1, 0]
     flown = m.route_leg_times(0, nodes)[1:]  # T_a -> T_b, T_b -> base, turning as flown
     ninety = m.leg_times(0, np.asarray(nodes[1:-1]), np.asarray(nodes[2:]))
-    fixed = float(tau[a] + tau[b]) + 3.0 + DRONE.reserve  # sprays, the hold allowance, reserve
+    allow = holdup.STOP_S + FlyOptions().budget + holdup.UPLOAD_WALL  # before any hold, x1
+    fixed = float(tau[a] + tau[b]) + allow + DRONE.reserve  # sprays, the hold, the reserve
     true_need, ninety_need = fixed + float(flown.sum()), fixed + float(ninety.sum())
     eps = 0.25 * abs(true_need - ninety_need)
     assert eps > 0.01  # the two disagree between true_need - eps and true_need + eps
@@ -131,3 +140,108 @@ def test_a_crash_near_the_ground_away_from_the_base_is_no_landing(plan: Plan) ->
                                       and e["t"] < 60.0 for e in mc.log)
     assert any(e["type"] == "fail" and "from the base" in e["message"] for e in mc.log)
     _assert_every_tree_once(plan, mc, vs, h)
+
+
+def _fail_after_launch(monkeypatch: pytest.MonkeyPatch, k: int, after: float) -> None:
+    """The operator fails drone k ``after`` vehicle seconds into its sortie (fault times
+    are the emulator's from its start: how long the ground checks take varies with load)."""
+    from sprayplan.live.control import MissionControl
+
+    orig = MissionControl._launch
+
+    def launch(self: MissionControl, st: Any, now: float) -> None:
+        orig(self, st, now)
+        if st.k == k:
+            threading.Timer(after / SCALE, self.commands.put, args=(f"fail {k + 1}",)).start()
+
+    monkeypatch.setattr(MissionControl, "_launch", launch)
+
+
+def test_the_hold_point_is_where_the_vehicle_came_to_rest(
+        plan: Plan, monkeypatch: pytest.MonkeyPatch) -> None:
+    """A report slow enough to count as rest may still come while the vehicle brakes (a
+    real one's velocity is noisy; here the threshold is raised to make it likely): the leg
+    resumed after the hold starts where the vehicle held, as its reports during the hold
+    give it, so its time is the one it flew (the checker recomputes it from that point)."""
+    monkeypatch.setattr(holdup, "REST_SPEED", 1.5)
+    _fail_after_launch(monkeypatch, 1, 45.0)
+    mc, vs, h = _fly(plan, [Faults(), Faults(), Faults()], upload="hold")
+    assert any(e["type"] == "resume" for e in mc.log), _story(mc)
+    _assert_every_tree_once(plan, mc, vs, h)
+
+
+def _story(mc: Any) -> list[str]:
+    return [f"{e['t']:.1f} {e['message']}" for e in mc.log
+            if e["type"] in ("fail", "home", "lost", "replan", "resume", "launch")]
+
+
+def test_a_drone_holding_short_of_battery_flies_home_from_where_it_holds(plan: Plan) -> None:
+    """Held on its leg to a tree (a low-battery decision taken late finds it there): it
+    resumes only when its battery covers that tree, the flight home from it and the
+    reserve; else it flies home from the hold (RTL) when that way is the shorter one."""
+    from sprayplan.live.control import MissionControl, _Drone
+    from sprayplan.live.holdup import home_now
+    from sprayplan.sim import fleet_view as fv
+
+    m = plan.mission
+    mc = MissionControl.__new__(MissionControl)
+    mc.mission = m
+    mc.fp = fp = np.asarray(m.flight_points, dtype=np.float64)
+    tau = np.asarray(m.hold_time, dtype=np.float64)
+    a, b = plan.routes[0].sorties[0][:2]
+    st = _Drone(0, None, [])  # type: ignore[arg-type]
+    seen = set()
+    for lam in (0.1, 0.5, 0.9):  # stopped along the leg from tree a to tree b
+        st.point = fp[a + 1] + lam * (fp[b + 1] - fp[a + 1])
+        done = 10.0 + float(DRONE.travel_time(st.point, fp[b + 1])) + float(tau[b])
+        on = done - 10.0 + float(m.route_leg_times(0, [0, a + 1, b + 1, 0])[-1])
+        rtl = fv.rtl_time(m, 0, st.point)
+        for have in (on + DRONE.reserve + 0.5, on + DRONE.reserve - 0.5):
+            mc._battery = lambda st, t, have=have: (have, False)  # type: ignore[method-assign]
+            why = home_now(mc, st, 10.0, [a, b], done)
+            home = have < on + DRONE.reserve and rtl < on
+            assert (why is not None) == home, (lam, have, on, rtl)
+            seen.add(home)
+    assert seen == {True, False}
+
+
+def test_the_first_hold_is_allowed_the_replan_at_the_clock_speed() -> None:
+    """Before any hold, a hold is expected to last a stop plus the re-plan's budget and the
+    uploads' wall time at the clock's speed: at 30 times real speed a few wall tenths of a
+    second are seconds of flight, which a low-battery decision must count."""
+    from sprayplan.live.control import MissionControl
+
+    mc = MissionControl.__new__(MissionControl)
+    mc.opt, mc._holds = FlyOptions(upload="hold"), []
+    allow = []
+    for scale in (1.0, 30.0):
+        mc.clock = ScaledClock(scale)
+        allow.append(holdup.hold_allowance(mc))
+    assert allow[0] >= holdup.STOP_S
+    assert allow[1] >= holdup.STOP_S + (FlyOptions().budget + holdup.UPLOAD_WALL) * 30.0
+    mc._holds = [4.0, 12.5]  # then the longest of the recent holds
+    assert holdup.hold_allowance(mc) == 12.5
+
+
+def test_a_link_whose_clock_runs_behind_is_not_taken_for_silent_while_it_stops(
+        plan: Plan, monkeypatch: pytest.MonkeyPatch) -> None:
+    """Each link's vehicle time has its own offset, fixed when it was first read (a loaded
+    ground station reads the links at different moments): drone 2's runs 8 s behind the
+    others'. Heard all along, it is not lost while it is stopped for a re-plan."""
+    from sprayplan.live.link import Link
+
+    orig = Link._stamp
+
+    def stamp(self: Link, msg: Any) -> float:
+        t = orig(self, msg)
+        if getattr(msg, "time_boot_ms", None) is not None and self.sysid == 2:
+            self._vt = t = t - 8.0
+        return t
+
+    monkeypatch.setattr(Link, "_stamp", stamp)
+    _fail_after_launch(monkeypatch, 2, 45.0)
+    mc, vs, _ = _fly(plan, [Faults(), Faults(), Faults()], upload="hold")
+    assert any(v.holds for v in vs) and any(e["type"] == "resume" for e in mc.log), _story(mc)
+    assert not any(e["type"] == "lost" for e in mc.log), \
+        [e["message"] for e in mc.log if e["type"] == "lost"]
+    assert 1 not in mc.failed
