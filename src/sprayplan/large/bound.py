@@ -20,10 +20,20 @@ take-off / landing excess that is, over all sorties, sum (xo + x2) / 2 plus the 
 sorties of ``far`` is at least a Haimovich-Rinnooy Kan staircase over the targets by
 distance, with weights summing to at most 1 per sortie (``reach_of``): dose / tank (the
 tank) or a target's share of the work over the room a sortie that far leaves (the
-battery), the best of several such weights. So the total work W(S) of S sorties is
-bounded for every S, and the makespan is at least the least (W(S) + (S - m) swap) / m
-over the S that the tank (S tank >= litres), the battery (S limit >= W(S), and the
-weights' sums) and the targets (S <= n) allow. The plain degree bound (hold + least
+battery), the best of several such weights; and at least the sum of a ``ladder``: each
+of those battery and tank limits says a sortie reaching ``far`` holds targets whose u
+(their work or dose) sum to at most cap(far) = room - kappa far, nonincreasing in far,
+so its k-th farthest sortie reaches at least the distance g_k at which the targets,
+farthest first, pass the rooms cap(g_1) + ... + cap(g_(k-1)) (by induction on k: a
+plan's k - 1 farthest sorties, each at least g_j away, hold no more). Counted in whole
+targets (a sortie holds at most the most targets whose least u fit in cap(far)) the
+ladder keeps the sorties' integrality: the rooms no longer fill with fractions of a
+target. Every ladder bounds every plan's k-th farthest sortie, so the k-th step is the
+farthest of them, and the plan has at least as many sorties as the longest ladder. So
+the total work W(S) of S sorties is bounded for every S, and the makespan is at least the
+least (W(S) + (S - m) swap) / m over the S that the tank (S tank >= litres), the battery
+(S limit >= W(S), the weights' sums, the ladders' lengths) and the targets (S <= n)
+allow. The plain degree bound (hold + least
 out-leg of every target + S least take-offs) is taken when larger.
 
 Under the vehicle model a known route charges each stop its real heading change, down
@@ -144,6 +154,49 @@ def reach_of(w: np.ndarray, h: np.ndarray) -> float:
     at = np.searchsorted(cum, units * (1 + 1e-12) + 1e-12, side="right")
     at = at[at < cum.size]
     return float(h[order][at].sum())
+
+
+def ladder(u: np.ndarray, h: np.ndarray, room: float, kappa: float, count: bool,
+           extra: np.ndarray | None = None) -> np.ndarray | None:
+    """The far distances g_1 >= g_2 >= ... that the k-th farthest sortie of every plan
+    reaches at least, when a sortie reaching ``far`` holds targets whose ``u`` sum to at
+    most cap(far) = room - kappa far (``count``: holds at most the largest number of
+    targets whose least ``u`` fit in that); None when some sortie could hold nothing.
+
+    Greedily: g_1 is the farthest target; with C_k = cap(g_1) + ... + cap(g_k), g_(k+1)
+    is the distance of the first target (farthest first) at which the cumulated u (a
+    count: the number of targets) passes C_k. Induction: a plan's k farthest sorties reach
+    f_j >= g_j, so they hold at most C_k (cap does not grow with far); the targets up to
+    that one (all at least g_(k+1) away) pass it, so one of them flies in a later sortie,
+    which reaches g_(k+1): the plan has a (k+1)-th sortie and f_(k+1) >= g_(k+1).
+    ``extra`` (fractional only): the k sorties' rooms are less by at least extra[k - 1]
+    in all (their first and last targets differ: the k least of those ends' excess)."""
+    order = np.argsort(-h, kind="stable")
+    hs = h[order]
+    n = hs.size
+    prefix = np.cumsum(np.sort(u)) if count else np.cumsum(u[order])
+    out: list[float] = []
+    covered, p = 0.0, 0
+    while p < n:
+        if len(out) >= n:
+            return None
+        g = float(hs[p])
+        cap = (room - kappa * g) * (1 + 1e-9) + 1e-9
+        if count:
+            fit = int(np.searchsorted(prefix, cap, side="right"))
+            if fit == 0:
+                return None
+            covered += fit
+            p = int(covered)
+        else:
+            if cap <= 2e-9:
+                return None
+            covered += cap
+            less = 0.0 if extra is None else float(extra[len(out)])
+            p = max(p, int(np.searchsorted(prefix, (covered - less) * (1 + 1e-12),
+                                           side="right")))
+        out.append(g)
+    return np.asarray(out)
 
 
 def _ceil(x: float) -> int:
@@ -289,6 +342,15 @@ def _sortie_bound(mission: Mission, k: int) -> dict[str, float]:
     room = None if limit is None else limit - first - float(home.min()) + float(inter.max())
     lim_w = (hold + inter) / room if room is not None and room > 0 else None
     weights = [w for w in (tank_w, lim_w) if w is not None]
+    # (u, room, kappa): every sortie reaching far holds targets whose u sum to at most
+    # room - kappa far (``ladder``)
+    caps: list[tuple[np.ndarray, float, float, np.ndarray | None]] = []
+    if tank_w is not None:
+        caps.append((np.broadcast_to(np.asarray(mission.dose, dtype=np.float64), (n,)),
+                     float(d.tank), 0.0, None))
+    if lim_w is not None:
+        assert room is not None
+        caps.append((hold + inter, room, 0.0, None))
     s_all = np.arange(1, n + 1, dtype=np.float64)  # every possible number of sorties
     # per part: (total over targets, [per S: the sortie ends' part], scale index, radial?,
     # [per S: the take-off and landing legs' own part, for the decomposition])
@@ -318,17 +380,25 @@ def _sortie_bound(mission: Mission, k: int) -> dict[str, float]:
         if limit is not None:
             # a sortie holding i works at least sum(hold + xo) - max xo + x_first + x_land
             # + h_i kappa, so sum over it of (hold + xo) / room_i is at most 1
-            rm = limit - x_first - x_land + float(xo.max()) - h0 * kappa
+            a = limit - x_first - x_land + float(xo.max())
+            rm = a - h0 * kappa
             if rm.min() > 0:
                 weights.append((hold + xo) / rm)
+                caps.append((hold + xo, a, kappa, None))
             # by degrees: sum(hold + pair) + least ef + least el + h_i kappa
-            rm = limit - float(ef.min()) - float(el.min()) - h0 * kappa
+            a = limit - float(ef.min()) - float(el.min())
+            rm = a - h0 * kappa
             if rm.min() > 0:
                 weights.append((hold + pair) / rm)
-            rm = limit - float((xf1 + cf - c2).min()) - float((xl1 + cl - c2).min()) \
-                - h0 * float(kap_mixed[c])
+                caps.append((hold + pair, a, kappa, _smallest_sums(ef - ef.min(), n)
+                             + _smallest_sums(el - el.min(), n)))
+            a = limit - float((xf1 + cf - c2).min()) - float((xl1 + cl - c2).min())
+            rm = a - h0 * float(kap_mixed[c])
             if rm.min() > 0:
                 weights.append((hold + pair) / rm)
+                e1, e2 = xf1 + cf - c2, xl1 + cl - c2
+                caps.append((hold + pair, a, float(kap_mixed[c]),
+                             _smallest_sums(e1 - e1.min(), n) + _smallest_sums(e2 - e2.min(), n)))
         # the legs out of R's targets: each at least xo_i, but the last is the return
         # (at least x_land): sum xo - max xo + x_land, or sum min(xo_i, x_land)
         ends = s_all * (x_first + x_land)
@@ -344,6 +414,15 @@ def _sortie_bound(mission: Mission, k: int) -> dict[str, float]:
     # the sum over sorties of `far`, at least (every weight family sums to <= 1 a sortie)
     reach = max([reach_of(w, h0) for w in weights], default=float(h0.max()))
     need = max([_ceil(float(w.sum())) for w in weights], default=1)
+    # the k-th farthest sortie reaches the farthest of every ladder's k-th step
+    steps = [g for u, a, kp, ex in caps for cnt in (False, True)
+             if (g := ladder(u, h0, a, kp, cnt, None if cnt else ex)) is not None]
+    if steps:
+        top = np.zeros(max(g.size for g in steps))
+        for g in steps:
+            top[:g.size] = np.maximum(top[:g.size], g)
+        reach = max(reach, float(top.sum()))
+        need = max(need, top.size)
     if d.tank:
         need = max(need, _ceil(mission.total_dose / d.tank))
     kap = np.concatenate([kap, kap_mixed])  # index c: scale c; len(scales) + c: mixed

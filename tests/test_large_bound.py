@@ -1,0 +1,120 @@
+"""The sorties bound's ladders (large/bound.py ``ladder``): every plan's k-th farthest
+sortie reaches at least the k-th step, and the bound with them stays below brute-force
+optima where they bind."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
+
+import sprayplan.large.bound as bound_mod
+from sprayplan.fleet import Drone
+from sprayplan.mission import Mission
+
+from .test_bounds_turns import true_sortie_times
+from .test_large import _optimum
+
+
+def _groups(draw_sizes: list[int], n: int, rng: np.random.Generator) -> list[np.ndarray]:
+    perm = rng.permutation(n)
+    cuts = np.cumsum(draw_sizes)[:-1]
+    return [g for g in np.split(perm, cuts) if g.size]
+
+
+@settings(max_examples=200, deadline=None)
+@given(n=st.integers(1, 40), seed=st.integers(0, 10**6), kappa=st.floats(0.0, 2.0),
+       count=st.booleans(), ends=st.booleans())
+def test_every_partition_reaches_the_ladder(n, seed, kappa, count, ends):
+    """Any partition into sorties that fits the caps (the room set to the tightest such
+    partition allows) has at least as many sorties as the ladder, and its k-th farthest
+    sortie is at least the k-th step away."""
+    rng = np.random.default_rng(seed)
+    u = rng.uniform(0.0, 5.0, n) * (rng.random(n) > 0.1)
+    h = np.round(rng.uniform(0.0, 50.0, n), int(rng.integers(0, 3)))  # some ties
+    ef, el = rng.uniform(0, 3, n), rng.uniform(0, 3, n)
+    sizes = list(rng.integers(1, 6, n))
+    groups = _groups(sizes, n, rng)
+    need = []
+    for g in groups:
+        far = float(h[g].max())
+        if count:
+            need.append(float(np.sort(u)[:g.size].sum()) + kappa * far)
+        else:
+            x = float(ef[rng.choice(g)] - ef.min() + el[rng.choice(g)] - el.min()) if ends else 0.0
+            need.append(float(u[g].sum()) + x + kappa * far)
+    room = max(need)
+    extra = None
+    if ends and not count:
+        extra = np.cumsum(np.sort(ef - ef.min())) + np.cumsum(np.sort(el - el.min()))
+    steps = bound_mod.ladder(u, h, room, kappa, count, extra)
+    if steps is None:
+        assert room - kappa * float(h.max()) <= 1e-6 or u.max() == 0 or count
+        return
+    fars = np.sort([float(h[g].max()) for g in groups])[::-1]
+    assert len(groups) >= steps.size
+    assert np.all(fars[:steps.size] >= steps - 1e-9)
+    assert np.all(np.diff(steps) <= 0)
+
+
+def test_ladder_counts_whole_targets():
+    """Equal targets, a room of 2.5 of them: the count ladder needs ceil(n / 2) sorties,
+    the fractional one n / 2.5."""
+    u, h = np.full(10, 2.0), np.linspace(10.0, 1.0, 10)
+    assert bound_mod.ladder(u, h, 5.0, 0.0, False).size == 4
+    whole = bound_mod.ladder(u, h, 5.0, 0.0, True)
+    assert whole.size == 5
+    assert whole.tolist() == [10.0, 8.0, 6.0, 4.0, 2.0]
+    # the room shrinks with distance: 3 targets near, 1 far
+    far = bound_mod.ladder(u, h, 8.0, 0.5, True)
+    assert far.tolist()[:2] == [10.0, 9.0]
+
+
+def even_field(n: int, seed: int, m: int, motion: str) -> Mission:
+    """Targets of equal holds at about the same distance, the battery a few of them: the
+    sorties' integrality binds."""
+    rng = np.random.default_rng(seed)
+    ang = rng.uniform(0, 2 * math.pi, n)
+    r = rng.uniform(8.0, 14.0, n)
+    pts = np.column_stack([r * np.cos(ang), r * np.sin(ang), rng.uniform(0, 2, n)])
+    hold = float(rng.uniform(5.0, 15.0))
+    trip = 80.0 if motion == "vehicle" else 2 * 14.0 / 4.0  # a round trip, about
+    endurance = trip + hold * float(rng.uniform(1.6, 3.4)) + 8.0
+    d = Drone(speed=4.0, endurance=endurance, tank=None, swap_time=float(rng.uniform(0, 10)),
+              motion=motion)
+    return Mission.build([0, 0, 0], pts, drones=[d] * m,
+                         spray_time=np.full(n, hold) + rng.uniform(0, 0.3, n),
+                         dose=np.full(n, 0.1))
+
+
+def _without_ladders(mis: Mission, k: int) -> float:
+    keep = bound_mod.ladder
+    bound_mod.ladder = lambda *a, **kw: None  # type: ignore[assignment]
+    try:
+        return bound_mod._sortie_bound(mis, k)["makespan"]
+    finally:
+        bound_mod.ladder = keep
+
+
+@pytest.mark.parametrize("motion", ["paper", "vehicle"])
+def test_ladders_raise_the_bound_and_stay_below_the_optimum(motion):
+    """On fields where whole targets fill the battery, the ladders raise the bound on
+    some, and never above the brute-force optimum (vehicle: real turns)."""
+    raised = 0
+    for seed in range(10):
+        mis = even_field(5, 900 + seed, 1 + seed % 2, motion)
+        try:
+            mis.check_feasible()
+        except Exception:
+            continue
+        opt = _optimum(mis, true_sortie_times(mis)) if motion == "vehicle" else _optimum(mis)
+        if not math.isfinite(opt):
+            continue
+        for k in (2, 4):
+            got = bound_mod._sortie_bound(mis, k)["makespan"]
+            assert 0 < got <= opt * (1 + 1e-9), (seed, k, got, opt)
+            raised += got > _without_ladders(mis, k) * (1 + 1e-9)
+    assert raised > 0
