@@ -345,7 +345,7 @@ def _sortie_bound(mission: Mission, k: int) -> dict[str, float]:
     # (u, room, kappa): every sortie reaching far holds targets whose u sum to at most
     # room - kappa far (``ladder``)
     caps: list[tuple[np.ndarray, float, float, np.ndarray | None]] = []
-    if tank_w is not None:
+    if tank_w is not None and d.tank is not None:
         caps.append((np.broadcast_to(np.asarray(mission.dose, dtype=np.float64), (n,)),
                      float(d.tank), 0.0, None))
     if lim_w is not None:
