@@ -4,6 +4,7 @@ optima where they bind."""
 
 from __future__ import annotations
 
+import itertools
 import math
 
 import numpy as np
@@ -29,8 +30,8 @@ def _groups(draw_sizes: list[int], n: int, rng: np.random.Generator) -> list[np.
 @given(n=st.integers(1, 40), seed=st.integers(0, 10**6), kappa=st.floats(0.0, 2.0),
        count=st.booleans(), ends=st.booleans())
 def test_every_partition_reaches_the_ladder(n, seed, kappa, count, ends):
-    """Any partition into sorties that fits the caps (the room set to the tightest such
-    partition allows) has at least as many sorties as the ladder, and its k-th farthest
+    """Any partition into sorties whose u fit the caps (the room set to the least that
+    fits it; with ``ends``, less each sortie's first and last targets' excess) has at least as many sorties as the ladder, and its k-th farthest
     sortie is at least the k-th step away."""
     rng = np.random.default_rng(seed)
     u = rng.uniform(0.0, 5.0, n) * (rng.random(n) > 0.1)
@@ -41,11 +42,8 @@ def test_every_partition_reaches_the_ladder(n, seed, kappa, count, ends):
     need = []
     for g in groups:
         far = float(h[g].max())
-        if count:
-            need.append(float(np.sort(u)[:g.size].sum()) + kappa * far)
-        else:
-            x = float(ef[rng.choice(g)] - ef.min() + el[rng.choice(g)] - el.min()) if ends else 0.0
-            need.append(float(u[g].sum()) + x + kappa * far)
+        x = float(ef[rng.choice(g)] - ef.min() + el[rng.choice(g)] - el.min()) if ends else 0.0
+        need.append(float(u[g].sum()) + x + kappa * far)
     room = max(need)
     extra = None
     if ends and not count:
@@ -118,3 +116,20 @@ def test_ladders_raise_the_bound_and_stay_below_the_optimum(motion):
             assert 0 < got <= opt * (1 + 1e-9), (seed, k, got, opt)
             raised += got > _without_ladders(mis, k) * (1 + 1e-9)
     assert raised > 0
+
+
+@settings(max_examples=100, deadline=None)
+@given(a=st.lists(st.floats(0.0, 4.0), min_size=1, max_size=4), b=st.floats(0.0, 3.0))
+def test_held_is_the_best_split_of_the_budget(a, b):
+    """``_held`` against every split of the budget that gives each a_j none or just enough
+    for its next whole units (floor only steps there)."""
+    arr = np.asarray(a)
+    got = bound_mod._held(arr, b)
+    low = high = int(np.floor(arr).sum())  # the best split, rounded down / up
+    steps = [[0.0] + [1.0 - (x - math.floor(x)) + j for j in range(5)] for x in a]
+    for x in itertools.product(*steps):
+        if sum(x) <= b:
+            low = max(low, int(np.floor(arr + np.asarray(x)).sum()))
+        if sum(x) <= b + 1e-9:
+            high = max(high, int(np.floor(arr + np.asarray(x) + 1e-9).sum()))
+    assert low <= got <= high

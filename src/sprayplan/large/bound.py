@@ -28,12 +28,14 @@ farthest first, pass the rooms cap(g_1) + ... + cap(g_(k-1)) (by induction on k:
 plan's k - 1 farthest sorties, each at least g_j away, hold no more). Counted in whole
 targets (a sortie holds at most the most targets whose least u fit in cap(far)) the
 ladder keeps the sorties' integrality: the rooms no longer fill with fractions of a
-target. Every ladder bounds every plan's k-th farthest sortie, so the k-th step is the
-farthest of them, and the plan has at least as many sorties as the longest ladder. So
-the total work W(S) of S sorties is bounded for every S, and the makespan is at least the
-least (W(S) + (S - m) swap) / m over the S that the tank (S tank >= litres), the battery
-(S limit >= W(S), the weights' sums, the ladders' lengths) and the targets (S <= n)
-allow. The plain degree bound (hold + least
+target; and for a unit t, a sortie of q targets has sum u >= q t - (its targets' sum of
+(t - u)+), whose sum over all sorties is known, which bounds how many targets k sorties
+of known rooms hold (``_held``) when the u differ. Every ladder bounds every plan's k-th
+farthest sortie, so the k-th step is the farthest of them, and the plan has at least as
+many sorties as the longest ladder. So the total work W(S) of S sorties is bounded for
+every S, and the makespan is at least the least (W(S) + (S - m) swap) / m over the S that
+the tank (S tank >= litres), the battery (S limit >= W(S), the weights' sums, the
+ladders' lengths) and the targets (S <= n) allow. The plain degree bound (hold + least
 out-leg of every target + S least take-offs) is taken when larger.
 
 Under the vehicle model a known route charges each stop its real heading change, down
@@ -170,11 +172,20 @@ def ladder(u: np.ndarray, h: np.ndarray, room: float, kappa: float, count: bool,
     that one (all at least g_(k+1) away) pass it, so one of them flies in a later sortie,
     which reaches g_(k+1): the plan has a (k+1)-th sortie and f_(k+1) >= g_(k+1).
     ``extra`` (fractional only): the k sorties' rooms are less by at least extra[k - 1]
-    in all (their first and last targets differ: the k least of those ends' excess)."""
+    in all (their first and last targets differ: the k least of those ends' excess).
+
+    Counted, the k sorties also hold at most ``_held`` targets for each unit t in
+    ``UNITS`` (quantiles of u): a sortie of q targets has sum u >= q t - D_j, D_j its
+    targets' sum of (t - u)+, and the D_j add up to at most D over all targets."""
     order = np.argsort(-h, kind="stable")
     hs = h[order]
     n = hs.size
     prefix = np.cumsum(np.sort(u)) if count else np.cumsum(u[order])
+    units = np.quantile(u, UNITS) if count and n else np.zeros(0)
+    units = units[units > 0]
+    budget = np.maximum(units[:, None] - u[None, :], 0.0).sum(axis=1) / units \
+        * (1 + 1e-9) + 1e-9 if units.size else units
+    caps: list[float] = []
     out: list[float] = []
     covered, p = 0.0, 0
     while p < n:
@@ -187,7 +198,9 @@ def ladder(u: np.ndarray, h: np.ndarray, room: float, kappa: float, count: bool,
             if fit == 0:
                 return None
             covered += fit
-            p = int(covered)
+            caps.append(cap)
+            p = min([int(covered)] + [_held(np.asarray(caps) / t, b)
+                                      for t, b in zip(units, budget, strict=True)])
         else:
             if cap <= 2e-9:
                 return None
@@ -197,6 +210,20 @@ def ladder(u: np.ndarray, h: np.ndarray, room: float, kappa: float, count: bool,
                                            side="right")))
         out.append(g)
     return np.asarray(out)
+
+
+UNITS = (0.05, 0.1, 0.2, 0.35, 0.5)  # quantiles of u: the units of the counted ladder
+
+
+def _held(a: np.ndarray, b: float) -> int:
+    """The most sum floor(a_j + x_j) over x >= 0 with sum x <= b: each a_j's next whole
+    unit costs 1 - frac(a_j), every one after that 1 (the cheapest first)."""
+    cost = np.sort(1.0 - (a - np.floor(a)))
+    spent = np.cumsum(cost)
+    base = int(np.floor(a).sum())
+    if spent[-1] <= b:
+        return base + a.size + math.floor(b - float(spent[-1]))
+    return base + int(np.searchsorted(spent, b, side="right"))
 
 
 def _ceil(x: float) -> int:
