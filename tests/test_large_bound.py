@@ -124,7 +124,7 @@ def test_held_is_the_best_split_of_the_budget(a, b):
     """``_held`` against every split of the budget that gives each a_j none or just enough
     for its next whole units (floor only steps there)."""
     arr = np.asarray(a)
-    got = bound_mod._held(arr, b)
+    got = int(bound_mod._held(arr, b)[0])
     low = high = int(np.floor(arr).sum())  # the best split, rounded down / up
     steps = [[0.0] + [1.0 - (x - math.floor(x)) + j for j in range(5)] for x in a]
     for x in itertools.product(*steps):

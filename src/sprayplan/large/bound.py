@@ -199,8 +199,9 @@ def ladder(u: np.ndarray, h: np.ndarray, room: float, kappa: float, count: bool,
                 return None
             covered += fit
             caps.append(cap)
-            p = min([int(covered)] + [_held(np.asarray(caps) / t, b)
-                                      for t, b in zip(units, budget, strict=True)])
+            p = int(covered)
+            if units.size:
+                p = min(p, int(_held(np.asarray(caps)[None, :] / units[:, None], budget).min()))
         else:
             if cap <= 2e-9:
                 return None
@@ -213,17 +214,20 @@ def ladder(u: np.ndarray, h: np.ndarray, room: float, kappa: float, count: bool,
 
 
 UNITS = (0.05, 0.1, 0.2, 0.35, 0.5)  # quantiles of u: the units of the counted ladder
+COUNTED = 4  # ladders counted in whole targets: those of the strongest fractional ones
 
 
-def _held(a: np.ndarray, b: float) -> int:
-    """The most sum floor(a_j + x_j) over x >= 0 with sum x <= b: each a_j's next whole
-    unit costs 1 - frac(a_j), every one after that 1 (the cheapest first)."""
-    cost = np.sort(1.0 - (a - np.floor(a)))
-    spent = np.cumsum(cost)
-    base = int(np.floor(a).sum())
-    if spent[-1] <= b:
-        return base + a.size + math.floor(b - float(spent[-1]))
-    return base + int(np.searchsorted(spent, b, side="right"))
+def _held(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """Per row of ``a`` (r, k), the most sum floor(a_j + x_j) over x >= 0 with
+    sum x <= b (r,): each a_j's next whole unit costs 1 - frac(a_j), every one after that
+    1 (the cheapest first)."""
+    a = np.atleast_2d(a)
+    b = np.atleast_1d(np.asarray(b, dtype=np.float64))
+    spent = np.cumsum(np.sort(1.0 - (a - np.floor(a)), axis=1), axis=1)
+    base = np.floor(a).sum(axis=1).astype(np.int64)
+    bought = (spent <= b[:, None]).sum(axis=1)
+    rest = np.floor(np.maximum(b - spent[:, -1], 0.0)).astype(np.int64)
+    return base + bought + np.where(bought == a.shape[1], rest, 0)
 
 
 def _ceil(x: float) -> int:
@@ -442,8 +446,11 @@ def _sortie_bound(mission: Mission, k: int) -> dict[str, float]:
     reach = max([reach_of(w, h0) for w in weights], default=float(h0.max()))
     need = max([_ceil(float(w.sum())) for w in weights], default=1)
     # the k-th farthest sortie reaches the farthest of every ladder's k-th step
-    steps = [g for u, a, kp, ex in caps for cnt in (False, True)
-             if (g := ladder(u, h0, a, kp, cnt, None if cnt else ex)) is not None]
+    frac = [(c, g) for c in caps if (g := ladder(c[0], h0, c[1], c[2], False, c[3])) is not None]
+    frac.sort(key=lambda cg: -float(cg[1].sum()))
+    steps = [g for _, g in frac]  # counted: the strongest few (each ~0.1 s on 20k targets)
+    steps += [g for (u, a, kp, _), _ in frac[:COUNTED]
+              if (g := ladder(u, h0, a, kp, True)) is not None]
     if steps:
         top = np.zeros(max(g.size for g in steps))
         for g in steps:
