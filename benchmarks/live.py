@@ -15,8 +15,16 @@ campaign.
    and the flight log through the simulator's history checker. The plans are
    iteration-bounded, so ``--only`` replays a scenario with the same plan and faults.
 
+The emulator's clock is paced (``emulator.PacedClock``, ``--stall``): sped up, a stall of
+the ground station's process (or the emulator's) longer than ``--stall`` wall seconds runs
+at real speed, as it would against real vehicles, instead of ``scale`` times its length;
+``--stall 0`` flies unpaced. Operator commands come at their emulated times. Each flight
+reports the ground station's staleness (vehicle seconds from a battery report to its
+handling, and from an RTL sent to the vehicle taking it).
+
     python benchmarks/live.py --scenarios 200 [--scale 30] [--trees 12] [--seed 0] [--jobs 2]
         [--only 42,45]  (those scenarios alone, same draws; --latency-runs 0 skips part 1)
+        [--stall 0.02]  (wall seconds of a stall before the emulated time runs at real speed)
 """
 
 from __future__ import annotations
@@ -42,6 +50,7 @@ from sprayplan.fleet import Drone
 from sprayplan.geo import GeoRef
 from sprayplan.io import read_mission
 from sprayplan.live import EmulatorProcess, Faults, FlyOptions, MissionControl, ScaledClock
+from sprayplan.live.emulator import PacedClock
 from sprayplan.mission import Mission
 from sprayplan.options import MissionOptions
 from sprayplan.plan import Plan
@@ -55,6 +64,7 @@ LATENCY_ITERATIONS = 3000
 # the demo's trees stand about 2 m apart: crowns of 0.6 m radius, kept 0.5 m clear
 EXPORT = ExportOptions(crown_radius=0.6, crown_margin=0.5)
 UPLOAD = [FlyOptions().upload]  # --upload, set before the (forked) workers start
+STALL = [0.02]  # --stall (0: unpaced), likewise
 
 
 def geo_demo(n: int, drones: int, endurance: float) -> Mission:
@@ -92,24 +102,38 @@ def ports(n: int) -> list[int]:
 def fly(plan: Plan, faults: list[Faults], scale: float, operator: list[tuple[float, str]],
         seed: int = 0) -> tuple[MissionControl, list, object]:
     m = plan.mission
-    clock = ScaledClock(scale)
+    clock = PacedClock(scale, stall=STALL[0]) if STALL[0] > 0 else ScaledClock(scale)
     ps = ports(m.m)
     emu = EmulatorProcess(m, ps, clock, faults).start()
     mc = MissionControl(plan, {k: f"udp:127.0.0.1:{p}" for k, p in enumerate(ps)},
                         export=EXPORT, options=FlyOptions(auto=True, upload=UPLOAD[0],
                                            link_timeout=5.0, max_time=20000,
                                            seed=seed), clock=clock)
-    timers = [threading.Timer(t / scale, mc.commands.put, args=(c,)) for t, c in operator]
+    done = threading.Event()
+    timers = [threading.Thread(target=at, args=(clock, t, mc.commands.put, c, done), daemon=True)
+              for t, c in operator]
     for tm in timers:
         tm.start()
     try:
         h = mc.run()
     finally:
-        for tm in timers:
-            tm.cancel()
+        done.set()
         mc.close()
         recs = emu.stop()
     return mc, recs, h
+
+
+def at(clock: ScaledClock, t: float, fn: object, arg: str, done: threading.Event) -> None:
+    """Call fn(arg) at the clock's time t (unless ``done`` is set first)."""
+    while not done.is_set() and clock.now() < t:
+        time.sleep(0.002)
+    if not done.is_set():
+        fn(arg)  # type: ignore[operator]
+
+
+def staleness(mc: MissionControl) -> list[float]:
+    """The ground station's staleness samples of one flight (vehicle seconds)."""
+    return list(mc.lags) + list(mc.rtts)
 
 
 LATENCY_RUNS = [  # (faults per drone, operator commands): each forces re-plans in flight
@@ -227,7 +251,8 @@ def _one(job: tuple[int, list[Faults], list[tuple[float, str]]]) -> dict[str, ob
             "unavoidable": sum(1 for r in recs if _unavoidable(r, m.drones[r.drone].reserve)),
             "auto_uploads": sum(len(r.auto_uploads) for r in recs),
             "check": "ok" if rep.ok else rep.violations[0][:60], "why": rep.violations, "ok": rep.ok,
-            "latencies": list(mc.latencies)}
+            "latencies": list(mc.latencies), "lags": list(mc.lags), "rtts": list(mc.rtts),
+            "withheld": sum(1 for e in mc.log if e["type"] == "home" and "withheld" in e["message"])}
 
 
 def campaign_setup(n_scen: int, trees: int, seed: int, only: set[int] | None = None
@@ -254,6 +279,8 @@ def campaign(n_scen: int, trees: int, scale: float, seed: int, jobs: int,
     _CAMPAIGN.update(plan=plan, scale=scale)
     totals: Counter[str] = Counter()
     lat: list[float] = []
+    lags: list[float] = []
+    rtts: list[float] = []
     t0 = time.perf_counter()
     print(f"campaign: {len(todo)} of {n_scen} scenarios, n={m.n}, m={m.m}, emulator x{scale:g}, seed {seed}, "
           f"{jobs} process(es)")
@@ -273,6 +300,9 @@ def campaign(n_scen: int, trees: int, scale: float, seed: int, jobs: int,
                 totals[key] += int(r[key])  # type: ignore[call-overload]
             totals["check_failed"] += 0 if r["ok"] else 1
             lat += r["latencies"]  # type: ignore[arg-type]
+            lags += r["lags"]  # type: ignore[arg-type]
+            rtts += r["rtts"]  # type: ignore[arg-type]
+            totals["withheld"] += int(r["withheld"])  # type: ignore[call-overload]
             avoid = int(r["breaches"]) - int(r["unavoidable"])  # type: ignore[call-overload]
             print(f"| {i + 1} | {name} | {r['sprayed']} | {r['unserved']} | {r['never']} | "
                   f"{r['twice']} | {r['breaches']} | {r['unavoidable']} | {avoid} | "
@@ -293,6 +323,13 @@ def campaign(n_scen: int, trees: int, scale: float, seed: int, jobs: int,
           f"{totals['auto_uploads']}; re-plans {len(lat)}, decision + hold + uploads + resume "
           f"p50 {np.median(lat) if lat else 0:.3f} s, max {max(lat, default=0):.3f} s; "
           f"wall {wall:.0f} s")
+    print(f"ground station staleness (vehicle s): battery report age when handled p50 "
+          f"{np.median(lags) if lags else 0:.2f}, p99 "
+          f"{np.percentile(lags, 99) if lags else 0:.2f}, max {max(lags, default=0):.2f} over "
+          f"{len(lags)}; RTL sent to taken p50 {np.median(rtts) if rtts else 0:.2f}, max "
+          f"{max(rtts, default=0):.2f} over {len(rtts)}; in-flight uploads withheld at their "
+          f"last item (vehicle past its take-over point: sent home) {totals['withheld']}; "
+          f"clock {'paced, stall ' + format(STALL[0], 'g') + ' s' if STALL[0] > 0 else 'unpaced'}")
 
 
 def main() -> None:
@@ -309,8 +346,12 @@ def main() -> None:
                     help="how new missions reach a flying vehicle (FlyOptions.upload)")
     ap.add_argument("--only", type=lambda v: {int(x) for x in v.split(",") if x},
                     help="fly only these scenarios (1-based, as numbered in the table)")
+    ap.add_argument("--stall", type=float, default=STALL[0],
+                    help="wall seconds a process may stall before the emulated time runs at "
+                         "real speed (0: unpaced)")
     a = ap.parse_args()
     UPLOAD[0] = a.upload
+    STALL[0] = a.stall
     print(f"machine: {platform.node()} {platform.machine()}, python {sys.version.split()[0]}")
     if a.latency_runs > 0:
         latency(a.latency_scale, a.latency_runs)

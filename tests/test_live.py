@@ -11,7 +11,9 @@ from __future__ import annotations
 import json
 import socket
 import threading
+import time
 from collections import Counter
+from collections.abc import Callable
 from pathlib import Path
 
 import numpy as np
@@ -27,6 +29,7 @@ from sprayplan.io import read_mission, write_plan_json
 from sprayplan.live import EmulatorProcess, Faults, FlyOptions, MissionControl, ScaledClock, VehicleRecord
 from sprayplan.live import sorties as ls
 from sprayplan.live.cli import parse_vehicles_file
+from sprayplan.live.emulator import PacedClock
 from sprayplan.mission import Mission
 from sprayplan.options import MissionOptions
 from sprayplan.plan import Plan
@@ -66,22 +69,34 @@ def _ports(n: int) -> list[int]:
     return out
 
 
+def _at(clock: ScaledClock, t: float, fn: Callable[[str], None], arg: str,
+        done: threading.Event) -> None:
+    while not done.is_set() and clock.now() < t:
+        time.sleep(0.002)
+    if not done.is_set():
+        fn(arg)
+
+
 def _fly(plan: Plan, faults: list[Faults], operator: list[tuple[float, str]] = (),
+         clock: ScaledClock | None = None,
          **opts: object) -> tuple[MissionControl, list[VehicleRecord], object]:
+    """Fly ``plan`` on the emulator at SCALE, paced (emulator.PacedClock) unless ``clock``
+    is given; ``operator``: (emulated time, command)."""
     m = plan.mission
-    clock = ScaledClock(SCALE)
+    clock = PacedClock(SCALE) if clock is None else clock
     ports = _ports(m.m)
     emu = EmulatorProcess(m, ports, clock, faults).start()
     mc = MissionControl(plan, {k: f"udp:127.0.0.1:{p}" for k, p in enumerate(ports)},
                         options=FlyOptions(**{"auto": True, "max_time": 3000, "link_timeout": 30.0, **opts}), clock=clock)  # type: ignore[arg-type]
-    timers = [threading.Timer(t / SCALE, mc.commands.put, args=(c,)) for t, c in operator]
+    done = threading.Event()
+    timers = [threading.Thread(target=_at, args=(clock, t, mc.commands.put, c, done),
+                               daemon=True) for t, c in operator]
     for tm in timers:
         tm.start()
     try:
         h = mc.run()
     finally:
-        for tm in timers:
-            tm.cancel()
+        done.set()
         mc.close()
         vs = emu.stop()
     return mc, vs, h

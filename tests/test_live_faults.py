@@ -23,6 +23,7 @@ from sprayplan.fleet import Drone
 from sprayplan.io import read_mission
 from sprayplan.live import Faults
 from sprayplan.live import control as lc
+from sprayplan.live.emulator import PacedClock
 from sprayplan.live.link import Link
 from sprayplan.options import MissionOptions
 from sprayplan.plan import Plan
@@ -96,26 +97,85 @@ def test_rtl_from_a_spray_point_reached_before_the_command(
     assert max(_physical(vs).values()) == 1
 
 
+def _stall_vehicles(links: list[Link], seconds: float) -> None:
+    """Hold the ground station up while the vehicles fly ``seconds`` of their own time (read
+    in their reports, queued unhandled): a stall measured by the vehicles, not the wall."""
+    t0 = max(lk.vehicle_time() for lk in links)
+    while max(lk.vehicle_time() for lk in links) < t0 + seconds:
+        for lk in links:
+            lk.pump(wait=0.002)
+
+
 def test_a_late_upload_never_doses_a_tree_twice(
         plan: Plan, monkeypatch: pytest.MonkeyPatch) -> None:
     """In-air splice uploads (``upload="splice"``) held up for longer than the take-over
-    margin (one drone fails,
-    the ground station stalls): the drones that went past their take-over points are sent
-    home, and no tree that one of them sprayed meanwhile is sprayed again by another."""
+    margin (one drone fails, the ground station stalls for 54 s of the vehicles' time: past
+    a take-over point and one tree): each upload is withheld at its last item (the vehicle
+    keeps its mission) and the drone sent home; no tree that one of them sprayed meanwhile
+    is sprayed again by another, and the log passes the checker."""
     orig = lc.upload_verified_all
 
     def stalled(jobs: Any, **kw: Any) -> Any:
-        if any(link.t.armed for link, _ in jobs):
-            _stall(1.8)  # about 54 emulated seconds: past a take-over point and one tree
+        links = [link for link, _ in jobs]
+        if any(link.t.armed for link in links):
+            _stall_vehicles(links, 54.0)
         return orig(jobs, **kw)
 
     monkeypatch.setattr(lc, "upload_verified_all", stalled)
     mc, vs, h = _fly(plan, [Faults(), Faults(), Faults(crash_at=40.0)], upload="splice")
+    withheld = [e for e in mc.log if e["type"] == "home" and "withheld" in e["message"]]
+    assert withheld, [e["message"] for e in mc.log]
+    assert all(not up[1] or up[3] is None or up[3] > 1 for v in vs for up in v.uploads)
     phys = _physical(vs)
     assert max(phys.values()) == 1, phys
     assert not mc.doubled
     rep = check_history(h, tol=1e-3)  # type: ignore[arg-type]
     assert rep.ok and not rep.doubled, rep.violations[:3]
+
+
+def test_the_paced_clock_runs_a_stall_at_real_speed() -> None:
+    """Beaten, the paced clock runs ``scale`` times real speed; a stall beyond ``stall``
+    wall seconds runs at real speed; it never runs backwards."""
+    clock = PacedClock(30.0, stall=0.02)
+    for side in (PacedClock.GCS, PacedClock.EMULATOR):
+        clock.beat(side)
+    w0, c0 = time.monotonic(), clock.now()
+    while time.monotonic() - w0 < 0.1:  # both sides beat: full speed
+        clock.beat(PacedClock.EMULATOR)
+        clock.beat(PacedClock.GCS)
+        wb = time.monotonic()
+        time.sleep(0.002)
+    c1 = clock.now()
+    assert c1 - c0 == pytest.approx(30.0 * (wb - w0), abs=0.1)
+    time.sleep(0.3)  # the ground station stalls (and the emulator: neither beats)
+    w2, c2 = time.monotonic(), clock.now()
+    # up to the stall allowance after the last beat at full speed, then real speed
+    assert c2 - c0 == pytest.approx(30.0 * (wb + 0.02 - w0) + (w2 - wb - 0.02), abs=0.1)
+    clock.beat()
+    assert clock.now() >= c2
+    assert clock.withheld() == pytest.approx(29.0 * (w2 - wb - 0.02), abs=0.1)
+
+
+def test_a_battery_drop_acted_on_by_a_stalled_ground_station_lands_above_the_reserve(
+        plan: Plan, monkeypatch: pytest.MonkeyPatch) -> None:
+    """Campaign scenario 127's breach: a battery drop that leaves an RTL at once 3 s above
+    the reserve, and the ground station's process descheduled for 0.25 wall s as it reads
+    the drop (at 30 times real speed, unpaced, 7.5 s of flight away from home). Paced, the
+    stall costs what it would at real time: home with the reserve left."""
+    orig = lc.MissionControl._handle
+
+    def late(self: lc.MissionControl, st: Any, t: float, msg: Any) -> None:
+        if msg.get_type() == "STATUSTEXT" and "Battery" in str(msg.text):
+            _stall(0.25)
+        orig(self, st, t, msg)
+
+    monkeypatch.setattr(lc.MissionControl, "_handle", late)
+    mc, vs, _ = _fly(plan, [Faults(), Faults(), Faults(battery_to=(50.0, DRONE.reserve + 3.0))])
+    drop = vs[2].after_drop
+    assert drop is not None and drop[1] == pytest.approx(DRONE.reserve + 3.0)
+    after = [left for t, left in vs[2].landings if t >= drop[0]]
+    assert after and after[0] >= DRONE.reserve, (after, [e["message"] for e in mc.log])
+    assert max(_physical(vs).values()) == 1
 
 
 @settings(max_examples=300, deadline=None)

@@ -67,6 +67,10 @@ log = logging.getLogger("sprayplan")
 EKF_ABS = ML.EKF_POS_HORIZ_ABS | ML.EKF_POS_VERT_ABS
 COMMIT_WALL = 1.0  # wall seconds a re-plan's decision and uploads may take before take-over
 COMMIT_SLACK = 2.0  # times the slowest recent in-flight upload, in vehicle seconds
+# seconds a hold's reports may fall short of its hold time and still count as a spray (the
+# reports are timed by the last message with a time in it); a hold that ended sooner (a
+# waypoint passed through, a cut hold) is no spray
+HOLD_TOL = 0.25
 
 
 @dataclass(frozen=True)
@@ -124,8 +128,9 @@ class _Drone:
     landed_at: float | None = None
     swapped: bool = True  # battery and tank full (no swap owed before the next sortie)
     arrived: tuple[int, float] | None = None  # (target, time) at its spray point
-    hold: tuple[int, int, float] | None = None  # (target, hold seq, reached time)
-    servo_on: bool = False
+    hold: tuple[int, int, float] | None = None  # (target, hold seq, arrival time)
+    held_at: float = 0.0  # when the hold item itself was reported reached
+    servo_on: bool = False  # the sprayer reported on since it reached this spray point
     home_eta: float = 0.0
     segments: list[Segment] = field(default_factory=list)
     uploads: int = 0
@@ -193,6 +198,10 @@ class MissionControl:
         self._took: list[float] = []  # vehicle seconds from decision to accepted upload
         self._holds: list[float] = []  # vehicle seconds each hold lasted
         self.mode_rtts: list[float] = []  # wall seconds from a BRAKE sent to its ack
+        # the ground station's lag, in the vehicles' seconds: how old each battery report was
+        # when handled, and from an RTL sent to the vehicle taking it (``staleness``)
+        self.lags: list[float] = []
+        self.rtts: list[float] = []
         # drone -> trees a lost drone could still spray before its failsafe: given to no one
         # until its fate is known (heard again, or nothing else is left to fly)
         self.quarantine: dict[int, set[int]] = {}
@@ -283,7 +292,8 @@ class MissionControl:
                     st.node, st.point, st.leg_t0 = x + 1, self.fp[x + 1].copy(), t
                     st.arrived = (x, t)
                     st.next_idx = up.targets.index(x)
-                st.hold = (x, seq, st.arrived[1])
+                    st.servo_on = False  # what it reported before was of another point
+                st.hold, st.held_at = (x, seq, st.arrived[1]), t
                 st.servo_on = st.servo_on or self._servo_on(st)
         elif kind == "SERVO_OUTPUT_RAW":
             if (st.arrived is not None or st.hold is not None) and self._servo_on(st):
@@ -291,9 +301,12 @@ class MissionControl:
         elif kind == "MISSION_CURRENT" and st.hold is not None and int(msg.seq) > st.hold[1]:
             x, _, t_arr = st.hold
             st.hold = st.arrived = None
+            sprayer = st.servo_on or self.export.sprayer == "sprayer"
+            st.servo_on = False
+            held = t - st.held_at >= float(self.tau[x]) - HOLD_TOL
             if up is not None and x in up.targets:
                 st.next_idx = up.targets.index(x) + 1
-            if st.servo_on or self.export.sprayer == "sprayer":
+            if sprayer and held:  # ground truth: the hold reached, held its time, sprayer on
                 t0 = max(t - float(self.tau[x]), t_arr)
                 self._seg(st, "spray", t0, t0 + float(self.tau[x]), self.fp[x + 1],
                           self.fp[x + 1], x + 1, x + 1, x)
@@ -317,8 +330,10 @@ class MissionControl:
                 self._seg(st, "spray", t_arr, t, self.fp[x + 1], self.fp[x + 1], x + 1, x + 1, x,
                           aborted=True)
                 self.aborted.append((x, st.k, t))
-                self.note(t, "sprayer", st.k, f"drone {st.k + 1} held at {self.mission.label(x)} "
-                          "with the sprayer off: not counted")
+                self.note(t, "sprayer", st.k, f"drone {st.k + 1} left {self.mission.label(x)} "
+                          + ("with the sprayer off" if held else
+                             f"after {t - st.held_at:.2f} s of its {self.tau[x]:g} s hold")
+                          + ": not counted")
                 st.leg_t0 = t
         elif kind == "HEARTBEAT" and msg.type != ML.MAV_TYPE_GCS:
             armed = bool(msg.base_mode & ML.MAV_MODE_FLAG_SAFETY_ARMED)
@@ -339,6 +354,7 @@ class MissionControl:
         elif kind == "STATUSTEXT":
             self.note(t, "statustext", st.k, f"drone {st.k + 1} says: {msg.text}")
         elif kind in ("BATTERY_STATUS", "SYS_STATUS") and st.phase == "air":
+            self.lags.append(st.link.age(t))
             if st.hold is None and st.arrived is None:
                 self._check_battery(st, t)
             else:
@@ -348,6 +364,12 @@ class MissionControl:
         sv = st.pwm
         ch = self.export.servo
         return len(sv) >= ch and sv[ch - 1] >= (self.export.pwm_on + self.export.pwm_off) / 2
+
+    def staleness(self) -> float:
+        """Vehicle seconds from a report to a command acting on it: the recent worst age of a
+        battery report when handled plus the recent worst RTL round trip. A decision whose
+        outcome depends on when it acts keeps that much more battery in hand."""
+        return max(self.lags[-32:], default=0.0) + max(self.rtts[-8:], default=0.0)
 
     def _landed(self, st: _Drone, t: float) -> None:
         self._seg(st, "fly", st.leg_t0, max(t, st.leg_t0), st.point, self.fp[0], st.node, 0,
@@ -471,7 +493,7 @@ class MissionControl:
         if cm is not None and st.upload is not None:
             i, done = cm
             home = float(self._legs(st.k, st.upload.targets[:i + 1])[-1])
-            if have >= (done - t) + home + fv.reserve(d):
+            if have >= (done - t) + home + fv.reserve(d) + self.staleness():
                 self._low[st.k] = i
                 self.note(t, "battery", st.k, f"drone {st.k + 1}: {why}; it goes home after "
                           f"{self.mission.label(st.upload.targets[i])}")
@@ -522,7 +544,9 @@ class MissionControl:
             return
         x, t_arr = (st.hold[0], st.hold[2]) if st.hold is not None else st.arrived  # type: ignore[misc]
         have, _ = self._battery(st, t)
-        need = max(0.0, t_arr + float(self.tau[x]) - t) \
+        # after the spray the vehicle flies on to its next tree until an RTL sent on its
+        # report of the spray's end acts: the staleness out, and as much back
+        need = max(0.0, t_arr + float(self.tau[x]) - t) + 2.0 * self.staleness() \
             + fv.rtl_time(self.mission, st.k, self.fp[x + 1]) + fv.reserve(d)
         if have < need:
             self._home(st, t, f"battery {st.pct}% ({have:.0f} s) is below the {need:.0f} s "
@@ -533,7 +557,9 @@ class MissionControl:
     def _home(self, st: _Drone, t: float, why: str) -> None:
         """RTL now (the drone's remaining trees go back to the pool)."""
         try:
+            sent = st.link.vehicle_now()
             ok = st.link.set_mode(COPTER_MODES["RTL"])
+            self.rtts.append(max(0.0, st.link.reply_time - sent))
         except LinkError as e:
             self.fail(st.k, str(e))
             return
@@ -557,8 +583,28 @@ class MissionControl:
     def _upload(self, st: _Drone, up: Upload, t: float) -> bool:
         return self._upload_all([(st, up)], t)[0]
 
+    def _guard(self, st: _Drone, end: int, due: float, out: dict[int, str]
+               ) -> Callable[[], str | None]:
+        """Asked before the last item of a drone's new mission goes: the reason to withhold
+        it (noted in ``out``) when the vehicle reported an item past ``end`` (the last one
+        the two missions share), or, by its own time and the ground station's staleness,
+        would be past it (at ``due``) by the time the item acts; else None."""
+        def check() -> str | None:
+            cur = st.link.t.current
+            at = st.link.vehicle_now() + self.staleness()
+            why = None
+            if cur is not None and cur > end:
+                why = f"it had left item {end} (it was at {cur})"
+            elif at > due:
+                why = f"it would have left item {end} at {due:.1f} s (now {at:.1f} s)"
+            if why is not None:
+                out[st.k] = why
+            return why
+        return check
+
     def _upload_all(self, jobs: list[tuple[_Drone, Upload]], t: float, *,
-                    retries: int | None = None, timeout: float | None = None) -> list[bool]:
+                    retries: int | None = None, timeout: float | None = None,
+                    guards: list[Callable[[], str | None]] | None = None) -> list[bool]:
         """Upload and verify each drone's mission, all vehicles at once, up to ``retries``
         attempts each (default the options'), each protocol step waiting up to ``timeout``
         seconds of the vehicle's time (default the link's); True where the vehicle holds
@@ -572,7 +618,8 @@ class MissionControl:
             for j in todo:
                 jobs[j][0].uploads += 1
             errors = upload_verified_all([(jobs[j][0].link, jobs[j][1].items) for j in todo],
-                                         timeout=timeout)
+                                         timeout=timeout, guards=None if guards is None
+                                         else [guards[j] for j in todo])
             left = []
             for j, e in zip(todo, errors, strict=True):
                 st, up = jobs[j]
@@ -751,6 +798,7 @@ class MissionControl:
         t = max(st.link.vehicle_time() for st in self.drones)
         starts: list[Start] = []
         keep: dict[int, tuple[list[int], int]] = {}  # drone -> (targets kept, index of the last)
+        due: dict[int, float] = {}  # drone -> when it leaves the last item it keeps
         lows: set[int] = set()  # drones that go home after what they keep
         busy: set[int] = set().union(*self.quarantine.values())
         for st in self.drones:
@@ -785,7 +833,7 @@ class MissionControl:
                     i -= 1
                 kept = list(st.upload.targets[:i + 1])
                 busy.update(x for x in kept if x not in self.sprays)
-                keep[st.k] = (kept, i)
+                keep[st.k], due[st.k] = (kept, i), done
                 ready = done + float(self._legs(st.k, kept)[-1]) + fv.swap_time(d)
                 self._low.pop(st.k, None)
                 lows.add(st.k)
@@ -805,7 +853,7 @@ class MissionControl:
                     b = min(b, now - (done - t) - e / 100.0)
                 tank = st.tank - float(sum(self.dose[x] for x in fresh))
                 node = kept[-1] + 1
-                keep[st.k] = (kept, i)
+                keep[st.k], due[st.k] = (kept, i), done
                 heading = m.turn_extra(st.k, [0, *(x + 1 for x in kept)])[1]
                 starts.append(Start(st.k, done, node, self.fp[node].copy(), b, tank, 1.0,
                                     [x for x in planned if x not in busy], done,
@@ -845,9 +893,20 @@ class MissionControl:
             jobs.append((st, up, old, end))
         # in flight one attempt, each step at most twice the commit time: beyond it the
         # take-over point is gone, and a vehicle that slow is treated as lost
+        withheld: dict[int, str] = {}
         verified_all = self._upload_all([(st, up) for st, up, _, _ in jobs], t, retries=1,
-                                        timeout=2.0 * COMMIT_WALL * self.clock.scale)
+                                        timeout=2.0 * COMMIT_WALL * self.clock.scale,
+                                        guards=[self._guard(st, end, due[st.k], withheld)
+                                                for st, _, _, end in jobs])
         for (st, up, old, end), verified in zip(jobs, verified_all, strict=True):
+            if st.k in withheld:  # it keeps its mission: what it reported is of that one
+                self._drain(st)
+                if st.alive and st.phase == "air":
+                    self._home(st, st.link.vehicle_time(), f"its new mission was withheld: "
+                               f"{withheld[st.k]}")
+                forced.add(st.k)
+                ok = False
+                continue
             if not verified:
                 # what it did on the items both missions share counts (a spray missed here
                 # would be given to another drone); later reports may be of either mission

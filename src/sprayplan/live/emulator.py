@@ -23,6 +23,13 @@ drained in the air at ``Faults.drain`` per second, reported in percent; it is sw
 (full again) half the drone's swap time after a landing (or a battery drop on the ground),
 standing in for the operator.
 
+Pacing (:class:`PacedClock`): sped up, a stall of the ground station (its process
+descheduled on a loaded machine, or busy computing) would cost the vehicles ``scale`` times
+its length; against real vehicles it costs its length. So while the ground station has not
+beaten (``PacedClock.beat``, at each read of its links) for more than ``stall`` wall
+seconds, the emulated time runs at real speed: the vehicles fly on through the stall (real
+vehicles do not wait) for what it would last at real time.
+
 Every event goes out stamped with its exact emulated time: a GLOBAL_POSITION_INT with that
 ``time_boot_ms`` precedes each MISSION_ITEM_REACHED, COMMAND_ACK and mode change, so the
 ground station can time events by the vehicle's clock even when the emulator runs faster
@@ -75,6 +82,51 @@ NODE_TOL = 0.05  # metres: a point this close to a node is that node (items hold
 BRAKE_SHORT = 0.2  # metres: a stop ends at least this far short of the leg's next corner
 
 
+class PacedClock(ScaledClock):
+    """A :class:`ScaledClock` shared by the emulator's process and the ground station's
+    (forked with it): ``scale`` times real speed, but real speed while either side has not
+    beaten for more than ``stall`` wall seconds (see the module doc; the emulator's own
+    stalls are no more real than the ground station's: a flight controller is never
+    descheduled). Both processes read the same time, a pure function of the wall clock and
+    the shared state, so it never runs backwards."""
+
+    GCS, EMULATOR = 1, 2  # the beat slots in the shared state
+
+    def __init__(self, scale: float = 1.0, start: float | None = None,
+                 stall: float = 0.02) -> None:
+        super().__init__(scale, start)
+        if not stall > 0:
+            raise ValueError(f"stall must be > 0, got {stall}")
+        self.stall = float(stall)
+        # withheld emulated seconds, the last beat of each side, wall time accounted up to
+        self._state = mp.get_context("fork").Array("d", [0.0, self.start, self.start,
+                                                         self.start])
+
+    def _withheld_at(self, wall: float) -> float:
+        withheld, gcs, emu, acct = self._state[:]
+        return withheld + (self.scale - 1.0) * max(0.0, wall - max(acct, min(gcs, emu)
+                                                                   + self.stall))
+
+    def now(self) -> float:
+        with self._state.get_lock():
+            wall = time.monotonic()
+            return (wall - self.start) * self.scale - self._withheld_at(wall)
+
+    def beat(self, side: int = GCS) -> None:
+        """That side runs (the ground station: at each read of its links; the emulator: at
+        each of its ticks)."""
+        with self._state.get_lock():
+            wall = time.monotonic()
+            self._state[0] = self._withheld_at(wall)
+            self._state[side] = wall
+            self._state[3] = wall
+
+    def withheld(self) -> float:
+        """Emulated seconds the pacing has withheld so far (stalls run at real speed)."""
+        with self._state.get_lock():
+            return self._withheld_at(time.monotonic())
+
+
 @dataclass
 class Faults:
     """Faults one emulated vehicle suffers (times in emulated seconds)."""
@@ -82,6 +134,10 @@ class Faults:
     link_lost_at: float | None = None
     crash_at: float | None = None
     battery_drop: tuple[float, float] | None = None  # (time, percentage points lost)
+    # (time, s): from that time, once in the air, the battery drops to what an RTL from
+    # where it is then needs plus s seconds (the worst drop a ground station acting at once
+    # can still save)
+    battery_to: tuple[float, float] | None = None
     drain: float = 1.0
     refuse_uploads: int = 0  # the first N uploads are refused
     corrupt_readback: bool = False  # the mission read back differs from the one uploaded
@@ -652,18 +708,24 @@ class EmulatedVehicle:
             for fn, args in self._held:
                 getattr(self.conn.mav, fn)(*args)
             self._held.clear()
-        if f.battery_drop is not None and not self._drop_done and t >= f.battery_drop[0]:
-            self._advance_to(f.battery_drop[0])
+        drop = f.battery_drop if f.battery_drop is not None else f.battery_to
+        if drop is not None and not self._drop_done and t >= drop[0] \
+                and (f.battery_drop is not None or not self.landed):
+            t_d = drop[0] if f.battery_drop is not None else max(drop[0], self.t)
+            self._advance_to(t_d)
             self._drop_done = True
-            if math.isfinite(self.endurance):
+            if f.battery_drop is None:
+                self.battery = min(self.battery, drop[1] + fv.rtl_time(self.mission, self.k,
+                                                                       self.pos))
+            elif math.isfinite(self.endurance):
                 self.battery -= f.battery_drop[1] / 100.0 * self.endurance
             if not self.landed:  # what an RTL at once would leave on landing
-                self.after_drop = (f.battery_drop[0], self.battery
+                self.after_drop = (t_d, self.battery
                                    - fv.rtl_time(self.mission, self.k, self.pos))
             elif not self.armed:  # on the ground: the operator swaps it as after a landing
-                self.landed_at = f.battery_drop[0]
-            self._text(f.battery_drop[0], ML.MAV_SEVERITY_WARNING, "Battery cell failure")
-            self.send_status(f.battery_drop[0])  # the battery monitor reports it at once
+                self.landed_at = t_d
+            self._text(t_d, ML.MAV_SEVERITY_WARNING, "Battery cell failure")
+            self.send_status(t_d)  # the battery monitor reports it at once
         if f.crash_at is not None and not self.crashed and t >= f.crash_at:
             self._advance_to(f.crash_at)
             self._stop(f.crash_at)
@@ -715,7 +777,10 @@ class EmulatorFleet:
     def _run(self) -> None:
         socks = [v.conn.port for v in self.vehicles]
         last = -math.inf
+        paced = self.clock if isinstance(self.clock, PacedClock) else None
         while not self._stop.is_set():
+            if paced is not None:
+                paced.beat(PacedClock.EMULATOR)
             ready, _, _ = select.select(socks, [], [], self.period)
             now = time.monotonic()
             telemetry = now - last >= self.period
@@ -759,9 +824,8 @@ class VehicleRecord:
     modes: list[tuple[float, int]] = field(default_factory=list)
 
 
-def _serve(mission: Mission, ports: list[int], faults: list[Faults], scale: float,
-           start: float, period: float, stop: Any, out: Any) -> None:
-    clock = ScaledClock(scale, start=start)
+def _serve(mission: Mission, ports: list[int], faults: list[Faults], clock: ScaledClock,
+           period: float, stop: Any, out: Any) -> None:
     vehicles = [EmulatedVehicle(mission, k, p, clock, f)
                 for k, (p, f) in enumerate(zip(ports, faults, strict=True))]
     fleet = EmulatorFleet(vehicles, clock, period)
@@ -786,8 +850,9 @@ class EmulatorProcess:
         self._stop = ctx.Event()
         self._conn, child = ctx.Pipe(duplex=False)
         faults = faults or [Faults() for _ in ports]
-        self._proc = ctx.Process(target=_serve, args=(mission, ports, faults, clock.scale,
-                                                      clock.start, period, self._stop, child),
+        # forked: the clock (a PacedClock's shared state too) is the ground station's
+        self._proc = ctx.Process(target=_serve, args=(mission, ports, faults, clock, period,
+                                                      self._stop, child),
                                  daemon=True, name="mavlink-emulator")
 
     def start(self) -> EmulatorProcess:

@@ -106,11 +106,24 @@ class Link:
         self._offset: float | None = None
         self._vt = 0.0
         self.reply_time = 0.0  # the vehicle's time of the last awaited reply (e.g. COMMAND_ACK)
+        # tells a paced emulator's clock the ground station runs (emulator.PacedClock)
+        self._beat: Callable[[], None] | None = getattr(clock, "beat", None)
+        # the least (controller time - message time) seen: how far the vehicle's times run
+        # ahead of the controller's clock (the latency of the read that fixed the offset)
+        self.skew = float("inf")
 
     # receiving --------------------------------------------------------------------------
     def vehicle_time(self) -> float:
         """The vehicle's time of the last message, on the controller's clock."""
         return self._vt
+
+    def vehicle_now(self) -> float:
+        """The vehicle's time now, on the controller's clock (as ``vehicle_time``)."""
+        return self.clock.now() - (self.skew if self.skew < float("inf") else 0.0)
+
+    def age(self, t: float) -> float:
+        """Seconds of the vehicle's time since it sent a message of time t, as of now."""
+        return max(0.0, self.vehicle_now() - t)
 
     def _stamp(self, msg: Any) -> float:
         tb = getattr(msg, "time_boot_ms", None)
@@ -155,6 +168,8 @@ class Link:
     def pump(self, wait: float = 0.0) -> list[tuple[float, Any]]:
         """Read every message waiting (up to ``wait`` wall seconds for the first); each is
         applied to the telemetry and queued in ``events``. Returns the new ones."""
+        if self._beat is not None:
+            self._beat()
         batch: list[Any] = []
         msg = self.conn.recv_match(blocking=wait > 0, timeout=wait if wait > 0 else None)
         while msg is not None:
@@ -170,6 +185,7 @@ class Link:
             if boot:
                 self._offset = max(boot) - self.clock.now()
         out: list[tuple[float, Any]] = []
+        now = self.clock.now()
         for msg in batch:
             src = msg.get_srcSystem()
             if self.sysid is None and msg.get_type() == "HEARTBEAT" \
@@ -177,6 +193,7 @@ class Link:
                 self.sysid = src
             if self.sysid is None or src == self.sysid:
                 t = self._stamp(msg)
+                self.skew = min(self.skew, now - t)
                 self._update(t, msg)
                 out.append((t, msg))
         self.events.extend(out)
@@ -268,8 +285,10 @@ class _Transfer:
     the final MISSION_ACK and the comparison. Lost datagrams are resent every ``every`` s."""
 
     def __init__(self, link: Link, items: Sequence[dict[str, Any]], every: float,
-                 window: int, timeout: float | None = None) -> None:
+                 window: int, timeout: float | None = None,
+                 guard: Callable[[], str | None] | None = None) -> None:
         self.link, self.items, self.every, self.window = link, items, every, max(1, window)
+        self.guard = guard
         self.timeout = link.timeout if timeout is None else timeout
         self.state = "upload"
         self.sent = -1  # the last item sent (upload), or requested (read-back)
@@ -316,6 +335,11 @@ class _Transfer:
         mav, target = self.link.conn.mav, self.link.target
         if self.state == "upload":
             if k in ("MISSION_REQUEST_INT", "MISSION_REQUEST") and 0 <= msg.seq < len(self.items):
+                why = self.guard() if self.guard is not None \
+                    and msg.seq == len(self.items) - 1 else None
+                if why is not None:  # the last item makes the vehicle take the mission
+                    self._fail(f"upload withheld before its last item: {why}")
+                    return
                 self.sent = int(msg.seq)
                 mav.mission_item_int_send(target, 1, **self.items[msg.seq])
                 self._progress()
@@ -383,7 +407,9 @@ class _Transfer:
 
 def upload_verified_all(jobs: Sequence[tuple[Link, Sequence[dict[str, Any]]]],
                         every: float = 0.5, window: int = READ_WINDOW,
-                        timeout: float | None = None) -> list[LinkError | None]:
+                        timeout: float | None = None,
+                        guards: Sequence[Callable[[], str | None] | None] | None = None
+                        ) -> list[LinkError | None]:
     """Upload each (link, items) and read it back, all vehicles at once; for each, None when
     its mission was accepted and read back identical, else the LinkError. ``window``: item
     requests of the read-back in flight at once (1: strictly one after another).
@@ -391,8 +417,12 @@ def upload_verified_all(jobs: Sequence[tuple[Link, Sequence[dict[str, Any]]]],
     (default: each link's), checked only after the messages waiting were read, so that a
     loaded ground station neither waits longer in the vehicle's time nor misses a reply
     that came in time. Every message read meanwhile is queued in its link's ``events``,
-    in order."""
-    tr = [_Transfer(link, items, every, window, timeout) for link, items in jobs]
+    in order. ``guards``: per job, asked before the last item goes (the one that makes the
+    vehicle take the mission): a reason not to send it (the transfer then fails, the
+    vehicle keeps its mission), or None."""
+    gs = list(guards) if guards is not None else [None] * len(jobs)
+    tr = [_Transfer(link, items, every, window, timeout, g)
+          for (link, items), g in zip(jobs, gs, strict=True)]
     by_link = {id(x.link): x for x in tr}
     links = {id(x.link): x.link for x in tr}
     for lk in list(links.values()):
