@@ -224,3 +224,93 @@ def test_a_battery_drop_on_the_ground_waits_for_the_swap(plan: Plan) -> None:
     assert launch and launch[0]["t"] >= 0.5 + 0.5 * DRONE.swap_time
     assert not mc.failed
     _assert_every_tree_once(plan, mc, vs, h)
+
+
+class _Msg:
+    """A MAVLink message as the controller reads it (type and fields)."""
+
+    def __init__(self, kind: str, **fields: Any) -> None:
+        self._kind = kind
+        self.__dict__.update(fields)
+
+    def get_type(self) -> str:
+        return self._kind
+
+
+def _servo(on: bool) -> _Msg:
+    ex = lc.ExportOptions()
+    pwm = {f"servo{i}_raw": 1100 for i in range(1, 17)}
+    pwm[f"servo{ex.servo}_raw"] = ex.pwm_on if on else ex.pwm_off
+    return _Msg("SERVO_OUTPUT_RAW", **pwm)
+
+
+def _bare(plan: Plan) -> tuple[lc.MissionControl, Any]:
+    """A controller without links, drone 1 in the air on its planned sortie: messages are
+    fed to ``_handle`` by hand."""
+    m = plan.mission
+    mc = lc.MissionControl.__new__(lc.MissionControl)
+    mc.plan, mc.mission, mc.export, mc.feed = plan, m, lc.ExportOptions(), None
+    mc.opt = lc.FlyOptions()
+    mc.fp = np.asarray(m.flight_points, dtype=np.float64)
+    mc.tau = np.asarray(m.hold_time, dtype=np.float64)
+    mc.dose = fv.dose(m)
+    mc.sprays, mc.doubled, mc.aborted, mc.quarantine = {}, [], [], {}
+    mc.log, mc._pending, mc.lags, mc.rtts, mc._low, mc._draining = [], [], [], [], {}, False
+    link = SimpleNamespace(age=lambda t: 0.0, t=SimpleNamespace(battery=None))
+    st = lc._Drone(0, link, [])  # type: ignore[arg-type]
+    st.phase, st.point = "air", mc.fp[0].copy()
+    st.upload = lc.base_sortie(m, 0, list(plan.routes[0].sorties[0]), mc.export)
+    st.battery, st.tank = fv.endurance(m.drones[0]), fv.tank(m.drones[0])
+    mc.drones = [st]
+    return mc, st
+
+
+def _visit(mc: lc.MissionControl, st: Any, i: int, t: float, held: float, *,
+           arrive: bool = True, servo: bool = True) -> None:
+    """Reports of drone 1 at the i-th tree of its mission: reached (its arrive item unless
+    not ``arrive``), the sprayer, its hold item, and ``held`` s later the next item."""
+    up = st.upload
+    if arrive:
+        mc._handle(st, t, _Msg("MISSION_ITEM_REACHED", seq=up.arrive[i]))
+    mc._handle(st, t, _servo(servo))
+    mc._handle(st, t, _Msg("MISSION_ITEM_REACHED", seq=up.hold[i]))
+    mc._handle(st, t + held, _Msg("MISSION_CURRENT", seq=up.off[i]))
+    mc._handle(st, t + held, _servo(False))
+
+
+def test_a_spray_counts_only_from_a_full_hold_with_the_sprayer_on(plan: Plan) -> None:
+    """Ground truth from the reports: a tree counts as sprayed when its hold item was
+    reached with the sprayer on and held for its hold time. A hold left at once (a
+    waypoint passed through, e.g. after a late upload) or with the sprayer off is no
+    spray, whatever the sprayer did at the tree before."""
+    mc, st = _bare(plan)
+    x = st.upload.targets
+    tau = float(mc.tau[x[0]])
+    _visit(mc, st, 0, 10.0, tau)  # a full hold, sprayer on
+    assert list(mc.sprays) == [x[0]]
+    _visit(mc, st, 1, 30.0, 0.05)  # passed through
+    _visit(mc, st, 2, 50.0, tau, arrive=False, servo=False)  # off, its arrival unreported
+    assert list(mc.sprays) == [x[0]] and [a for a, _, _ in mc.aborted] == [x[1], x[2]]
+    _visit(mc, st, 3, 70.0, tau - 0.5 * lc.HOLD_TOL, arrive=False)  # within the tolerance
+    assert sorted(mc.sprays) == sorted([x[0], x[3]])
+
+
+def test_the_spray_check_keeps_the_ground_stations_staleness_in_hand(plan: Plan) -> None:
+    """At a spray point with a battery that covers the rest of the spray, the RTL from
+    there and the reserve with 1 s to spare: with no staleness it finishes the spray;
+    when the ground station's reports come 1 s old, an RTL sent at the spray's end would
+    act 1 s into the next leg (1 s out, 1 s back): home at once."""
+    for lag, home in ((0.0, False), (1.0, True)):
+        mc, st = _bare(plan)
+        x = st.upload.targets[0]
+        mc._handle(st, 10.0, _Msg("MISSION_ITEM_REACHED", seq=st.upload.arrive[0]))
+        mc._handle(st, 10.0, _Msg("MISSION_ITEM_REACHED", seq=st.upload.hold[0]))
+        d = plan.mission.drones[0]
+        have = float(mc.tau[x]) + fv.rtl_time(plan.mission, 0, mc.fp[x + 1]) + d.reserve + 1.0
+        sent: list[str] = []
+        mc._battery = lambda s, t, h=have: (h, False)  # type: ignore[method-assign]
+        mc._home = lambda s, t, why, out=sent: out.append(why)  # type: ignore[method-assign]
+        mc.lags = [lag]
+        st.pct = 50
+        mc._check_battery_spraying(st, 10.0)
+        assert bool(sent) == home, (lag, sent)
