@@ -131,11 +131,6 @@ def at(clock: ScaledClock, t: float, fn: object, arg: str, done: threading.Event
         fn(arg)  # type: ignore[operator]
 
 
-def staleness(mc: MissionControl) -> list[float]:
-    """The ground station's staleness samples of one flight (vehicle seconds)."""
-    return list(mc.lags) + list(mc.rtts)
-
-
 LATENCY_RUNS = [  # (faults per drone, operator commands): each forces re-plans in flight
     ([Faults(), Faults(crash_at=120.0), Faults(), Faults()], []),
     ([Faults(), Faults(), Faults(link_lost_at=150.0), Faults(battery_drop=(90.0, 35.0))], []),
@@ -251,8 +246,8 @@ def _one(job: tuple[int, list[Faults], list[tuple[float, str]]]) -> dict[str, ob
             "unavoidable": sum(1 for r in recs if _unavoidable(r, m.drones[r.drone].reserve)),
             "auto_uploads": sum(len(r.auto_uploads) for r in recs),
             "check": "ok" if rep.ok else rep.violations[0][:60], "why": rep.violations, "ok": rep.ok,
-            "latencies": list(mc.latencies), "lags": list(mc.lags), "rtts": list(mc.rtts),
-            "withheld": sum(1 for e in mc.log if e["type"] == "home" and "withheld" in e["message"])}
+            "latencies": list(mc.latencies), "lags": [a for _, a in mc.lags], "rtts": list(mc.rtts),
+            "withheld": sum(1 for e in mc.log if e["type"] == "upload" and "withheld" in e["message"])}
 
 
 def campaign_setup(n_scen: int, trees: int, seed: int, only: set[int] | None = None
@@ -328,7 +323,7 @@ def campaign(n_scen: int, trees: int, scale: float, seed: int, jobs: int,
           f"{np.percentile(lags, 99) if lags else 0:.2f}, max {max(lags, default=0):.2f} over "
           f"{len(lags)}; RTL sent to taken p50 {np.median(rtts) if rtts else 0:.2f}, max "
           f"{max(rtts, default=0):.2f} over {len(rtts)}; in-flight uploads withheld at their "
-          f"last item (vehicle past its take-over point: sent home) {totals['withheld']}; "
+          f"last item (the vehicle past its take-over point: sent home) {totals['withheld']}; "
           f"clock {'paced, stall ' + format(STALL[0], 'g') + ' s' if STALL[0] > 0 else 'unpaced'}")
 
 

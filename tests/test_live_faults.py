@@ -97,35 +97,43 @@ def test_rtl_from_a_spray_point_reached_before_the_command(
     assert max(_physical(vs).values()) == 1
 
 
-def _stall_vehicles(links: list[Link], seconds: float) -> None:
-    """Hold the ground station up while the vehicles fly ``seconds`` of their own time (read
-    in their reports, queued unhandled): a stall measured by the vehicles, not the wall."""
-    t0 = max(lk.vehicle_time() for lk in links)
-    while max(lk.vehicle_time() for lk in links) < t0 + seconds:
+def _stall_until(links: list[Link], t: float) -> None:
+    """Hold the ground station up until the vehicles' time reaches t (their reports read,
+    queued unhandled): a stall measured by the vehicles, not by the wall."""
+    while max(lk.vehicle_time() for lk in links) < t:
         for lk in links:
             lk.pump(wait=0.002)
 
 
 def test_a_late_upload_never_doses_a_tree_twice(
         plan: Plan, monkeypatch: pytest.MonkeyPatch) -> None:
-    """In-air splice uploads (``upload="splice"``) held up for longer than the take-over
-    margin (one drone fails, the ground station stalls for 54 s of the vehicles' time: past
-    a take-over point and one tree): each upload is withheld at its last item (the vehicle
-    keeps its mission) and the drone sent home; no tree that one of them sprayed meanwhile
-    is sprayed again by another, and the log passes the checker."""
-    orig = lc.upload_verified_all
+    """In-air splice uploads (``upload="splice"``) held up past the take-over points (one
+    drone fails; the ground station stalls until 5 s of the vehicles' time after the last
+    of them): each upload is withheld at its last item (the vehicle keeps its mission) and
+    the drone sent home; no accepted mission changes an item a vehicle flies, no tree that
+    one of them sprayed meanwhile is sprayed again by another, the log passes the checker."""
+    orig, orig_guard = lc.upload_verified_all, lc.MissionControl._guard
+    due: list[float] = []
+
+    def guard(self: lc.MissionControl, st: Any, end: int, when: float, out: Any) -> Any:
+        due.append(when)
+        return orig_guard(self, st, end, when, out)
 
     def stalled(jobs: Any, **kw: Any) -> Any:
         links = [link for link, _ in jobs]
-        if any(link.t.armed for link in links):
-            _stall_vehicles(links, 54.0)
+        if due and any(link.t.armed for link in links):
+            _stall_until(links, max(due) + 5.0)
         return orig(jobs, **kw)
 
     monkeypatch.setattr(lc, "upload_verified_all", stalled)
+    monkeypatch.setattr(lc.MissionControl, "_guard", guard)
     mc, vs, h = _fly(plan, [Faults(), Faults(), Faults(crash_at=40.0)], upload="splice")
-    withheld = [e for e in mc.log if e["type"] == "home" and "withheld" in e["message"]]
-    assert withheld, [e["message"] for e in mc.log]
-    assert all(not up[1] or up[3] is None or up[3] > 1 for v in vs for up in v.uploads)
+    withheld = {e["drone"] for e in mc.log if e["type"] == "upload" and "withheld" in
+                e["message"]}
+    homed = {e["drone"] for e in mc.log if e["type"] == "home"}
+    assert due and withheld == homed == {0, 1}, [(e["t"], e["message"]) for e in mc.log]
+    assert all(not air or first is None or first > cur
+               for v in vs for _, air, cur, first in v.uploads)
     phys = _physical(vs)
     assert max(phys.values()) == 1, phys
     assert not mc.doubled
@@ -310,7 +318,7 @@ def test_the_spray_check_keeps_the_ground_stations_staleness_in_hand(plan: Plan)
         sent: list[str] = []
         mc._battery = lambda s, t, h=have: (h, False)  # type: ignore[method-assign]
         mc._home = lambda s, t, why, out=sent: out.append(why)  # type: ignore[method-assign]
-        mc.lags = [lag]
+        mc.lags = [(10.0, lag)]
         st.pct = 50
         mc._check_battery_spraying(st, 10.0)
         assert bool(sent) == home, (lag, sent)

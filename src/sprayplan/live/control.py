@@ -21,18 +21,28 @@ simulator's ``Segment``), and takes decisions, each logged with its reason:
   take-over tree whose spray ends at least ``COMMIT_WALL`` wall seconds (at the clock's
   speed) ahead, or twice the slowest recent upload by the vehicle's clock; its new mission
   repeats every item up to that tree's sprayer-off item exactly and is uploaded while it
-  flies the items the two missions share; a drone whose vehicle had already gone past them
-  is sent home. With ``upload="hold"`` (holdup.py) every drone in the air with a tree ahead
+  flies the items the two missions share; its last item (the one that makes the vehicle
+  take the mission) is withheld when the vehicle reported an item past them, or would be
+  past them by its own time and the staleness below: the vehicle keeps its mission and is
+  sent home. A drone whose vehicle had gone past them all the same is sent home too. With
+  ``upload="hold"`` (holdup.py) every drone in the air with a tree ahead
   is stopped (BRAKE), the trees are re-planned, the new missions uploaded and read back at
   once, and each drone resumed (current item, AUTO) on the leg it stopped on: a mission goes
   to a vehicle only while it holds. Either way the new mission is the exporter's sortie
   over the trees it keeps and its new ones (clearance-checked). Drones at the base get
   their new sorties at their next launch.
 
+Staleness: the ground station measures its own lag in the vehicles' time (how old each
+battery report is when handled, and how long an RTL takes from being sent to being taken)
+and keeps that much more battery in hand where a decision's outcome depends on when it
+acts (finishing a spray before going home, coming home after a later tree).
+
 Ground truth: a tree counts as sprayed when the vehicle reported its hold waypoint reached
-with the sprayer output on (SERVO_OUTPUT_RAW, or the DO_SPRAYER pattern when no servo is
-reported) and then moved past the hold. The record is a ``sim.engine.History``, written as
-``sprayplan.timeline/1`` so the simulator's checker reads it.
+with the sprayer output on at that spray point (SERVO_OUTPUT_RAW, or the DO_SPRAYER pattern
+when no servo is reported) and then moved past the hold no sooner than its hold time
+(``HOLD_TOL``): a hold passed through or cut short is no spray. The record is a
+``sim.engine.History``, written as ``sprayplan.timeline/1`` so the simulator's checker
+reads it.
 """
 
 from __future__ import annotations
@@ -71,6 +81,7 @@ COMMIT_SLACK = 2.0  # times the slowest recent in-flight upload, in vehicle seco
 # reports are timed by the last message with a time in it); a hold that ended sooner (a
 # waypoint passed through, a cut hold) is no spray
 HOLD_TOL = 0.25
+STALE_WINDOW = 30.0  # vehicle seconds of battery reports the staleness is the worst of
 
 
 @dataclass(frozen=True)
@@ -199,8 +210,8 @@ class MissionControl:
         self._holds: list[float] = []  # vehicle seconds each hold lasted
         self.mode_rtts: list[float] = []  # wall seconds from a BRAKE sent to its ack
         # the ground station's lag, in the vehicles' seconds: how old each battery report was
-        # when handled, and from an RTL sent to the vehicle taking it (``staleness``)
-        self.lags: list[float] = []
+        # when handled, (report time, age), and from an RTL sent to the vehicle taking it
+        self.lags: list[tuple[float, float]] = []
         self.rtts: list[float] = []
         # drone -> trees a lost drone could still spray before its failsafe: given to no one
         # until its fate is known (heard again, or nothing else is left to fly)
@@ -354,7 +365,7 @@ class MissionControl:
         elif kind == "STATUSTEXT":
             self.note(t, "statustext", st.k, f"drone {st.k + 1} says: {msg.text}")
         elif kind in ("BATTERY_STATUS", "SYS_STATUS") and st.phase == "air":
-            self.lags.append(st.link.age(t))
+            self.lags.append((t, st.link.age(t)))
             if st.hold is None and st.arrived is None:
                 self._check_battery(st, t)
             else:
@@ -366,10 +377,13 @@ class MissionControl:
         return len(sv) >= ch and sv[ch - 1] >= (self.export.pwm_on + self.export.pwm_off) / 2
 
     def staleness(self) -> float:
-        """Vehicle seconds from a report to a command acting on it: the recent worst age of a
-        battery report when handled plus the recent worst RTL round trip. A decision whose
-        outcome depends on when it acts keeps that much more battery in hand."""
-        return max(self.lags[-32:], default=0.0) + max(self.rtts[-8:], default=0.0)
+        """Vehicle seconds from a report to a command acting on it: the worst age of a
+        battery report when handled over the last ``STALE_WINDOW`` s of reports, plus the
+        worst of the last RTL round trips. A decision whose outcome depends on when it acts
+        keeps that much more battery in hand."""
+        last = self.lags[-1][0] if self.lags else 0.0
+        ages = [a for t, a in self.lags[-256:] if t >= last - STALE_WINDOW]
+        return max(ages, default=0.0) + max(self.rtts[-8:], default=0.0)
 
     def _landed(self, st: _Drone, t: float) -> None:
         self._seg(st, "fly", st.leg_t0, max(t, st.leg_t0), st.point, self.fp[0], st.node, 0,
