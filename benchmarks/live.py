@@ -24,7 +24,7 @@ handling, and from an RTL sent to the vehicle taking it).
 
     python benchmarks/live.py --scenarios 200 [--scale 30] [--trees 12] [--seed 0] [--jobs 2]
         [--only 42,45]  (those scenarios alone, same draws; --latency-runs 0 skips part 1)
-        [--stall 0.02]  (wall seconds of a stall before the emulated time runs at real speed)
+        [--stall 0.01]  (wall seconds of a stall before the emulated time runs at real speed)
 """
 
 from __future__ import annotations
@@ -64,7 +64,7 @@ LATENCY_ITERATIONS = 3000
 # the demo's trees stand about 2 m apart: crowns of 0.6 m radius, kept 0.5 m clear
 EXPORT = ExportOptions(crown_radius=0.6, crown_margin=0.5)
 UPLOAD = [FlyOptions().upload]  # --upload, set before the (forked) workers start
-STALL = [0.02]  # --stall (0: unpaced), likewise
+STALL = [0.01]  # --stall (0: unpaced), likewise
 
 
 def geo_demo(n: int, drones: int, endurance: float) -> Mission:

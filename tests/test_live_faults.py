@@ -144,7 +144,7 @@ def test_a_late_upload_never_doses_a_tree_twice(
 def test_the_paced_clock_runs_a_stall_at_real_speed() -> None:
     """Beaten, the paced clock runs ``scale`` times real speed; a stall beyond ``stall``
     wall seconds runs at real speed; it never runs backwards."""
-    clock = PacedClock(30.0, stall=0.02)
+    clock = PacedClock(30.0, stall=0.02, lead=1.0)
     for side in (PacedClock.GCS, PacedClock.EMULATOR):
         clock.beat(side)
     w0, c0 = time.monotonic(), clock.now()

@@ -27,8 +27,10 @@ Pacing (:class:`PacedClock`): sped up, a stall of the ground station (its proces
 descheduled on a loaded machine, or busy computing) would cost the vehicles ``scale`` times
 its length; against real vehicles it costs its length. So while the ground station has not
 beaten (``PacedClock.beat``, at each read of its links) for more than ``stall`` wall
-seconds, the emulated time runs at real speed: the vehicles fly on through the stall (real
-vehicles do not wait) for what it would last at real time.
+seconds, or it has reports to handle ``lead`` vehicle seconds old or older (it cannot keep
+up with reports coming ``scale`` times too fast), the emulated time runs at real speed:
+the vehicles fly on through the stall (real vehicles do not wait) for what it would last
+at real time.
 
 Every event goes out stamped with its exact emulated time: a GLOBAL_POSITION_INT with that
 ``time_boot_ms`` precedes each MISSION_ITEM_REACHED, COMMAND_ACK and mode change, so the
@@ -85,44 +87,46 @@ BRAKE_SHORT = 0.2  # metres: a stop ends at least this far short of the leg's ne
 class PacedClock(ScaledClock):
     """A :class:`ScaledClock` shared by the emulator's process and the ground station's
     (forked with it): ``scale`` times real speed, but real speed while either side has not
-    beaten for more than ``stall`` wall seconds (see the module doc; the emulator's own
-    stalls are no more real than the ground station's: a flight controller is never
-    descheduled). Both processes read the same time, a pure function of the wall clock and
-    the shared state, so it never runs backwards."""
+    beaten for more than ``stall`` wall seconds, or the ground station's last beat said it
+    was ``lead`` or more vehicle seconds behind the vehicles' reports (see the module doc;
+    the emulator's own stalls are no more real than the ground station's: a flight
+    controller is never descheduled). Both processes read the same time, a pure function
+    of the wall clock and the shared state, so it never runs backwards."""
 
     GCS, EMULATOR = 1, 2  # the beat slots in the shared state
 
     def __init__(self, scale: float = 1.0, start: float | None = None,
-                 stall: float = 0.02) -> None:
+                 stall: float = 0.01, lead: float = 0.5) -> None:
         super().__init__(scale, start)
-        if not stall > 0:
-            raise ValueError(f"stall must be > 0, got {stall}")
-        self.stall = float(stall)
-        # withheld emulated seconds, the last beat of each side, wall time accounted up to
+        if not (stall > 0 and lead >= 0):
+            raise ValueError(f"stall must be > 0 and lead >= 0, got {stall}, {lead}")
+        self.stall, self.lead = float(stall), float(lead)
+        # withheld emulated seconds, the wall time each side's allowance ends, wall time
+        # accounted up to
         self._state = mp.get_context("fork").Array("d", [0.0, self.start, self.start,
                                                          self.start])
 
     def _withheld_at(self, wall: float) -> float:
         withheld, gcs, emu, acct = self._state[:]
-        return withheld + (self.scale - 1.0) * max(0.0, wall - max(acct, min(gcs, emu)
-                                                                   + self.stall))
+        return withheld + (self.scale - 1.0) * max(0.0, wall - max(acct, min(gcs, emu)))
 
     def now(self) -> float:
         with self._state.get_lock():
             wall = time.monotonic()
             return (wall - self.start) * self.scale - self._withheld_at(wall)
 
-    def beat(self, side: int = GCS) -> None:
-        """That side runs (the ground station: at each read of its links; the emulator: at
-        each of its ticks)."""
+    def beat(self, side: int = GCS, behind: float = 0.0) -> None:
+        """That side runs (the ground station: at each read of its links, ``behind``: the
+        age of the oldest report it has still to handle; the emulator: at each tick)."""
         with self._state.get_lock():
             wall = time.monotonic()
             self._state[0] = self._withheld_at(wall)
-            self._state[side] = wall
+            room = max(0.0, self.lead - behind) / self.scale
+            self._state[side] = wall + min(self.stall, room)
             self._state[3] = wall
 
     def withheld(self) -> float:
-        """Emulated seconds the pacing has withheld so far (stalls run at real speed)."""
+        """Emulated seconds the pacing has withheld so far (run at real speed)."""
         with self._state.get_lock():
             return self._withheld_at(time.monotonic())
 
@@ -778,10 +782,12 @@ class EmulatorFleet:
         socks = [v.conn.port for v in self.vehicles]
         last = -math.inf
         paced = self.clock if isinstance(self.clock, PacedClock) else None
+        # paced, it beats at least twice within the clock's stall allowance
+        wait = min(self.period, 0.5 * paced.stall) if paced is not None else self.period
         while not self._stop.is_set():
             if paced is not None:
                 paced.beat(PacedClock.EMULATOR)
-            ready, _, _ = select.select(socks, [], [], self.period)
+            ready, _, _ = select.select(socks, [], [], wait)
             now = time.monotonic()
             telemetry = now - last >= self.period
             if telemetry:

@@ -107,7 +107,7 @@ class Link:
         self._vt = 0.0
         self.reply_time = 0.0  # the vehicle's time of the last awaited reply (e.g. COMMAND_ACK)
         # tells a paced emulator's clock the ground station runs (emulator.PacedClock)
-        self._beat: Callable[[], None] | None = getattr(clock, "beat", None)
+        self._beat: Callable[..., None] | None = getattr(clock, "beat", None)
         # the least (controller time - message time) seen: how far the vehicle's times run
         # ahead of the controller's clock (the latency of the read that fixed the offset)
         self.skew = float("inf")
@@ -168,8 +168,6 @@ class Link:
     def pump(self, wait: float = 0.0) -> list[tuple[float, Any]]:
         """Read every message waiting (up to ``wait`` wall seconds for the first); each is
         applied to the telemetry and queued in ``events``. Returns the new ones."""
-        if self._beat is not None:
-            self._beat()
         batch: list[Any] = []
         msg = self.conn.recv_match(blocking=wait > 0, timeout=wait if wait > 0 else None)
         while msg is not None:
@@ -197,6 +195,9 @@ class Link:
                 self._update(t, msg)
                 out.append((t, msg))
         self.events.extend(out)
+        if self._beat is not None:  # alive, and how far behind the vehicles' reports
+            self._beat(behind=max([lk.age(lk.events[0][0]) for lk in (self, *self.others)
+                                   if lk.events], default=0.0))
         return out
 
     def _wait(self, pred: Callable[[Any], bool], what: str,
