@@ -65,7 +65,6 @@ LATENCY_ITERATIONS = 3000
 EXPORT = ExportOptions(crown_radius=0.6, crown_margin=0.5)
 UPLOAD = [FlyOptions().upload]  # --upload, set before the (forked) workers start
 STALL = [0.01]  # --stall (0: unpaced), likewise
-LEAD = 0.5  # vehicle seconds the vehicles may run ahead of the ground station's handling
 
 
 def geo_demo(n: int, drones: int, endurance: float) -> Mission:
@@ -103,7 +102,7 @@ def ports(n: int) -> list[int]:
 def fly(plan: Plan, faults: list[Faults], scale: float, operator: list[tuple[float, str]],
         seed: int = 0) -> tuple[MissionControl, list, object]:
     m = plan.mission
-    clock = PacedClock(scale, stall=STALL[0], lead=LEAD) if STALL[0] > 0 else ScaledClock(scale)
+    clock = PacedClock(scale, stall=STALL[0]) if STALL[0] > 0 else ScaledClock(scale)
     ps = ports(m.m)
     emu = EmulatorProcess(m, ps, clock, faults).start()
     mc = MissionControl(plan, {k: f"udp:127.0.0.1:{p}" for k, p in enumerate(ps)},
@@ -325,7 +324,7 @@ def campaign(n_scen: int, trees: int, scale: float, seed: int, jobs: int,
           f"{len(lags)}; RTL sent to taken p50 {np.median(rtts) if rtts else 0:.2f}, max "
           f"{max(rtts, default=0):.2f} over {len(rtts)}; in-flight uploads withheld at their "
           f"last item (the vehicle past its take-over point: sent home) {totals['withheld']}; "
-          f"clock {f'paced, stall {STALL[0]:g} s, lead {LEAD:g} s' if STALL[0] > 0 else 'unpaced'}")
+          f"clock {f'paced, stall {STALL[0]:g} s' if STALL[0] > 0 else 'unpaced'}")
 
 
 def main() -> None:

@@ -23,6 +23,7 @@ from sprayplan.fleet import Drone
 from sprayplan.io import read_mission
 from sprayplan.live import Faults
 from sprayplan.live import control as lc
+from sprayplan.live import emulator as emu_mod
 from sprayplan.live.emulator import PacedClock
 from sprayplan.live.link import Link
 from sprayplan.options import MissionOptions
@@ -141,27 +142,29 @@ def test_a_late_upload_never_doses_a_tree_twice(
     assert rep.ok and not rep.doubled, rep.violations[:3]
 
 
-def test_the_paced_clock_runs_a_stall_at_real_speed() -> None:
+def test_the_paced_clock_runs_a_stall_at_real_speed(monkeypatch: pytest.MonkeyPatch) -> None:
     """Beaten, the paced clock runs ``scale`` times real speed; a stall beyond ``stall``
-    wall seconds runs at real speed; it never runs backwards."""
-    clock = PacedClock(30.0, stall=0.02, lead=1.0)
-    for side in (PacedClock.GCS, PacedClock.EMULATOR):
-        clock.beat(side)
-    w0, c0 = time.monotonic(), clock.now()
-    while time.monotonic() - w0 < 0.1:  # both sides beat: full speed
+    wall seconds runs at real speed; with ``lead``, so does a ground station that said it
+    is that far behind; it never runs backwards (the wall clock is a fake one)."""
+    wall = [100.0]
+    monkeypatch.setattr(emu_mod.time, "monotonic", lambda: wall[0])
+    clock = PacedClock(30.0, stall=0.02, lead=1.5)
+    seen = [clock.now()]
+    for _ in range(50):  # both sides beat every 2 ms: full speed
         clock.beat(PacedClock.EMULATOR)
         clock.beat(PacedClock.GCS)
-        wb = time.monotonic()
-        time.sleep(0.002)
-    c1 = clock.now()
-    assert c1 - c0 == pytest.approx(30.0 * (wb - w0), abs=0.1)
-    time.sleep(0.3)  # the ground station stalls (and the emulator: neither beats)
-    w2, c2 = time.monotonic(), clock.now()
-    # up to the stall allowance after the last beat at full speed, then real speed
-    assert c2 - c0 == pytest.approx(30.0 * (wb + 0.02 - w0) + (w2 - wb - 0.02), abs=0.1)
-    clock.beat()
-    assert clock.now() >= c2
-    assert clock.withheld() == pytest.approx(29.0 * (w2 - wb - 0.02), abs=0.1)
+        wall[0] += 0.002
+        seen.append(clock.now())
+    assert seen[-1] == pytest.approx(30.0 * 0.1)
+    wall[0] += 0.298  # neither beats for 0.3 s: 0.02 s at full speed, then real speed
+    seen.append(clock.now())
+    assert seen[-1] - seen[-2] == pytest.approx(30.0 * 0.018 + 0.28)
+    clock.beat(PacedClock.EMULATOR)
+    clock.beat(PacedClock.GCS, behind=1.0)  # 0.5 s of lead left: 1/60 s at full speed
+    wall[0] += 0.1
+    seen.append(clock.now())
+    assert seen[-1] - seen[-2] == pytest.approx(30.0 / 60.0 + (0.1 - 1.0 / 60.0))
+    assert seen == sorted(seen)
 
 
 def test_a_battery_drop_acted_on_by_a_stalled_ground_station_lands_above_the_reserve(

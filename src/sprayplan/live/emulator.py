@@ -27,8 +27,8 @@ Pacing (:class:`PacedClock`): sped up, a stall of the ground station (its proces
 descheduled on a loaded machine, or busy computing) would cost the vehicles ``scale`` times
 its length; against real vehicles it costs its length. So while the ground station has not
 beaten (``PacedClock.beat``, at each read of its links) for more than ``stall`` wall
-seconds, or it has reports to handle ``lead`` vehicle seconds old or older (it cannot keep
-up with reports coming ``scale`` times too fast), the emulated time runs at real speed:
+seconds (or, with ``lead``, it has reports to handle that old or older), the emulated time
+runs at real speed:
 the vehicles fly on through the stall (real vehicles do not wait) for what it would last
 at real time.
 
@@ -88,7 +88,10 @@ class PacedClock(ScaledClock):
     """A :class:`ScaledClock` shared by the emulator's process and the ground station's
     (forked with it): ``scale`` times real speed, but real speed while either side has not
     beaten for more than ``stall`` wall seconds, or the ground station's last beat said it
-    was ``lead`` or more vehicle seconds behind the vehicles' reports (see the module doc;
+    was ``lead`` or more vehicle seconds behind the vehicles' reports (default: no bound;
+    with one, every protocol exchange, during which the other vehicles' reports wait, runs
+    at real speed and its timeouts in the vehicles' time last ``scale`` times longer; see
+    the module doc;
     the emulator's own stalls are no more real than the ground station's: a flight
     controller is never descheduled). Both processes read the same time, a pure function
     of the wall clock and the shared state, so it never runs backwards."""
@@ -96,7 +99,7 @@ class PacedClock(ScaledClock):
     GCS, EMULATOR = 1, 2  # the beat slots in the shared state
 
     def __init__(self, scale: float = 1.0, start: float | None = None,
-                 stall: float = 0.01, lead: float = 0.5) -> None:
+                 stall: float = 0.01, lead: float = math.inf) -> None:
         super().__init__(scale, start)
         if not (stall > 0 and lead >= 0):
             raise ValueError(f"stall must be > 0 and lead >= 0, got {stall}, {lead}")
