@@ -10,9 +10,12 @@ goes on along the leg it was stopped on (the same items in the new mission, so t
 clearance-checked path) and the new mission replaces what comes after that leg's tree.
 
 A drone whose new mission is refused or reads back different is never resumed: it is sent
-home (RTL) from where it holds and its trees go to the others. The record gets the leg cut
-where the drone came to rest, a ``hold`` segment, and a leg from that point at rest to the
-tree (the checker times it from rest, as the emulator flies it).
+home (RTL) from where it holds and its trees go to the others; so is one whose battery no
+longer covers its leg's tree, the way home and the reserve when the RTL from the hold is
+the shorter way (a low-battery decision the re-plan came late for). The record gets the leg
+cut where the drone came to rest (its last report before it resumes), a ``hold`` segment,
+and a leg from that point at rest to the tree (the checker times it from rest, as the
+emulator flies it).
 """
 
 from __future__ import annotations
@@ -20,6 +23,8 @@ from __future__ import annotations
 import math
 import time
 from typing import TYPE_CHECKING
+
+import numpy as np
 
 from ..errors import InfeasibleError
 from ..sim import fleet_view as fv
@@ -29,12 +34,15 @@ from ._mav import ML
 from .emulator import COPTER_MODES
 from .link import LinkError, command_all
 from .sorties import Upload, base_sortie
+from .starts import kept_start, planned_trees
 
 if TYPE_CHECKING:
     from .control import MissionControl, _Drone
 
 REST_SPEED = 0.05  # m/s: a vehicle reporting less is at rest
 HOLD_VEHICLE_TIMEOUT = 15.0  # vehicle seconds a stop, or a step of an upload, may take
+STOP_S = 3.0  # vehicle seconds of a stop from cruise to rest, and the resume
+UPLOAD_WALL = 0.2  # wall seconds the uploads and read-backs of a hold take, about
 
 
 def leg_index(st: _Drone) -> int | None:
@@ -58,8 +66,11 @@ def taking_off(st: _Drone) -> bool:
 
 
 def hold_allowance(mc: MissionControl) -> float:
-    """Vehicle seconds a hold is expected to last (the longest of the recent ones)."""
-    return max(mc._holds[-8:], default=3.0)
+    """Vehicle seconds a hold is expected to last: the longest of the recent ones; before
+    any, a stop and the re-plan's budget and the uploads' wall time at the clock's speed
+    (at 30 times real speed a tenth of a wall second is 3 s of flight)."""
+    first = STOP_S + (mc.opt.budget + UPLOAD_WALL) * mc.clock.scale
+    return max(mc._holds[-8:], default=first)
 
 
 def _at_rest(msg: object) -> bool:
@@ -126,10 +137,15 @@ def stop_all(mc: MissionControl, drones: list[_Drone]) -> list[_Drone]:
                     continue
                 late_v = st.link.vehicle_time() - t_start[st.k] > HOLD_VEHICLE_TIMEOUT
                 # silence by the other vehicles' clocks (all links were just read, so a
-                # loaded ground station takes no one for silent); by ours when none is heard
+                # loaded ground station takes no one for silent) and by ours since it was
+                # last heard (each link's clock has its own offset, fixed at its first read:
+                # under load they differ by seconds); by ours alone when no other is heard
                 others = [o.link.vehicle_time() for o in mc.drones
                           if o.alive and o is not st and o.link.t.heard is not None]
-                gap = max(others) - st.link.vehicle_time() if others else mc.clock.now() - c0
+                heard = st.link.t.heard
+                since = mc.clock.now() - (c0 if heard is None else max(heard, c0))
+                gap = min(max(others) - st.link.vehicle_time(), since) if others else \
+                    mc.clock.now() - c0
                 silent = gap > min(mc.opt.link_timeout, HOLD_VEHICLE_TIMEOUT) and (
                     bool(others) or gap / mc.clock.scale > 1.0)
                 if st.k in waiting and (late_v or silent):
@@ -145,26 +161,47 @@ def stop_all(mc: MissionControl, drones: list[_Drone]) -> list[_Drone]:
     return [st for st in held if st.alive and st.phase == "hold"]
 
 
+def rest_point(mc: MissionControl, st: _Drone) -> None:
+    """The point a drone stopped in the air holds: the last position it reported before it
+    resumes. The report that counted as rest (slower than ``REST_SPEED``) may have come a
+    moment before the vehicle was still, so the stopped leg is made to end here: the leg it
+    resumes starts where it really did."""
+    last = st.segments[-1] if st.segments else None
+    if st.node is not None or st.lla is None or last is None or last.kind != "fly" \
+            or last.node1 is not None or _moved(last.p1, st.point):
+        return  # at a node (its point is the node's), or no stopped leg to end there
+    p = mc._position(st)
+    if _moved(p, st.point, REST_SPEED * 1.0):
+        return  # more than a second at rest speed: not the end of its stop; the stop's point
+    last.p1, st.point = p.copy(), p.copy()
+
+
+def _moved(a: np.ndarray, b: np.ndarray, within: float = 1e-9) -> bool:
+    return bool(np.linalg.norm(np.asarray(a, dtype=np.float64) - b) > within)
+
+
 def resume_all(mc: MissionControl, jobs: list[tuple[_Drone, Upload]]) -> None:
     """Set each holding drone's current item (the one it flies to) and resume AUTO; the hold
     is recorded up to the acknowledgement. A drone that refuses is sent home."""
     if not jobs:
         return
     cur = [int(st.link.t.current or 1) for st, _ in jobs]
+    # each within the hold's bound (the others hold meanwhile, their batteries draining)
     res = command_all([(st.link, ML.MAV_CMD_DO_SET_MISSION_CURRENT, [float(c)])
-                       for (st, _), c in zip(jobs, cur, strict=True)])
+                       for (st, _), c in zip(jobs, cur, strict=True)],
+                      timeout=HOLD_VEHICLE_TIMEOUT)
     go = []
     for (st, up), r in zip(jobs, res, strict=True):
         if r != ML.MAV_RESULT_ACCEPTED:
-            mc._home(st, st.link.vehicle_time(), "refused to set its current item")
+            mc._home(st, st.link.vehicle_time(), "refused (or did not acknowledge) its current item")
         else:
             go.append((st, up))
     res = command_all([(st.link, ML.MAV_CMD_DO_SET_MODE,
                         [float(ML.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED), float(COPTER_MODES["AUTO"])])
-                       for st, _ in go])
+                       for st, _ in go], timeout=HOLD_VEHICLE_TIMEOUT)
     for (st, up), r in zip(go, res, strict=True):
         if r != ML.MAV_RESULT_ACCEPTED:
-            mc._home(st, st.link.vehicle_time(), "refused AUTO")
+            mc._home(st, st.link.vehicle_time(), "refused (or did not acknowledge) AUTO")
             continue
         t = st.link.reply_time
         # what it sent before the acknowledgement's time is of the hold; from that time on
@@ -173,12 +210,32 @@ def resume_all(mc: MissionControl, jobs: list[tuple[_Drone, Upload]]) -> None:
         if not st.alive or st.phase != "hold":
             mc.note(t, "resume", st.k, f"drone {st.k + 1} not resumed: it is {st.phase}")
             continue
+        rest_point(mc, st)
         t0 = st.leg_t0
         mc._seg(st, "hold", t0, max(t, t0), st.point, st.point, st.node, st.node)
         mc._holds.append(max(0.0, t - t0))
         st.phase, st.leg_t0, st.upload, st.since = "air", max(t, t0), up, max(t, t0)
         mc.note(t, "resume", st.k, f"drone {st.k + 1} resumed (AUTO) at item {st.link.t.current}"
                 f" after holding {t - t0:.1f} s")
+
+
+def home_now(mc: MissionControl, st: _Drone, t: float, kept: list[int], done: float
+             ) -> str | None:
+    """Why drone st, holding at t, should fly home from there (RTL) rather than resume: its
+    battery (``MissionControl._battery``) does not cover the tree of its leg, done at
+    ``done``, the flight home from it (as flown) and the reserve, and the RTL from where it
+    holds is the shorter way home. None: it resumes."""
+    d = mc.mission.drones[st.k]
+    have, _ = mc._battery(st, t)
+    on = (done - t) + float(mc._legs(st.k, kept)[-1])
+    if have >= on + fv.reserve(d):
+        return None
+    rtl = fv.rtl_time(mc.mission, st.k, st.point)
+    if rtl >= on:
+        return None  # no shorter way home: it finishes that tree, then flies home
+    return (f"battery {have:.0f} s is below the {on + fv.reserve(d):.0f} s that "
+            f"{mc.mission.label(kept[-1])}, the flight home from it and the reserve need; "
+            f"home from where it holds ({rtl:.0f} s)")
 
 
 def replan_hold(mc: MissionControl, why: str, forced: set[int], wall0: float) -> bool:
@@ -213,9 +270,7 @@ def replan_hold(mc: MissionControl, why: str, forced: set[int], wall0: float) ->
         if not st.alive or st.phase == "lost":
             continue
         d = m.drones[st.k]
-        e, c = fv.endurance(d), fv.tank(d)
-        planned = [x for x in (st.upload.targets if st.upload else ()) if x not in mc.sprays]
-        planned += [x for s in st.queue for x in s if x not in mc.sprays]
+        planned = planned_trees(mc, st)
         if st.phase == "hold" and st.upload is not None:
             up = st.upload
             i = st.next_idx
@@ -225,33 +280,26 @@ def replan_hold(mc: MissionControl, why: str, forced: set[int], wall0: float) ->
                     f"{mc.sprays[up.targets[i]].drone + 1} meanwhile"
                 mc._home(st, st.link.vehicle_time(), why_home)
                 forced.add(st.k)
-                ready = st.home_eta + fv.swap_time(d) if st.alive else t
-                if st.alive:
-                    starts.append(Start(st.k, ready, 0, mc.fp[0].copy(), e, c, 1.0,
-                                        planned, ready))
+                if st.alive:  # full at the base after its RTL and a swap
+                    starts.append(mc._base_start(st, t, planned, busy))
                 continue
             x = up.targets[i]
             t_go = t + allow
             done = t_go + float(d.travel_time(st.point, mc.fp[x + 1])) + float(mc.tau[x])
             kept = list(up.targets[:i + 1])
-            fresh = [y for y in kept if y not in mc.sprays]
-            busy.update(fresh)
-            keep[st.k] = kept
-            b = st.battery - (done - st.leg_t0)
-            now, agrees = mc._battery(st, t)
-            if not agrees:
-                b = min(b, now - (done - t) - e / 100.0)
-            tank = st.tank - float(sum(mc.dose[y] for y in fresh))
-            if st.k in mc._low:  # low battery: home after that tree, then a swap
+            short = home_now(mc, st, t, kept, done)
+            if short is not None:  # (a low-battery decision taken late: it flew on since)
                 mc._low.pop(st.k, None)
-                lows.add(st.k)
-                ready = done + float(m.time_matrix(st.k)[x + 1, 0]) + fv.swap_time(d)
-                starts.append(Start(st.k, ready, 0, mc.fp[0].copy(), e, c, 1.0,
-                                    [y for y in planned if y not in busy], ready))
+                mc._home(st, st.link.vehicle_time(), short)
+                forced.add(st.k)
+                if st.alive:
+                    starts.append(mc._base_start(st, t, planned, busy))
                 continue
-            heading = m.turn_extra(st.k, [0, *(y + 1 for y in kept)])[1]
-            starts.append(Start(st.k, done, x + 1, mc.fp[x + 1].copy(), b, tank, 1.0,
-                                [y for y in planned if y not in busy], done, heading=heading))
+            keep[st.k] = kept
+            low = mc._low.pop(st.k, None) is not None  # low battery: home after that tree
+            if low:
+                lows.add(st.k)
+            starts.append(kept_start(mc, st, t, kept, done, planned, busy, low=low))
             continue
         starts.append(mc._base_start(st, t, planned, busy))
     pool = [x for x in range(m.n) if x not in mc.sprays and x not in busy]

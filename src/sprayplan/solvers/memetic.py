@@ -45,7 +45,13 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .._kernels.local_search import local_search, local_search_active, local_search_near
+from .._kernels.local_search import (
+    DONE,
+    local_search_active,
+    local_search_near,
+    local_search_resume,
+    search_state,
+)
 from .._kernels.oropt import or_opt_route
 from .._kernels.route_tsp import near_lists, sub_matrix, tsp_ils
 from .._kernels.routes import load_routes, refresh_route
@@ -69,7 +75,8 @@ from .params import FromFile
 
 NAME = "memetic"
 SORTIES = "search"
-LS_CHUNK = 300  # local-search moves between two looks at the clock
+LS_CHUNK = 300  # local-search moves of one call (a call starts with a full pass)
+LS_SCANS = 500  # targets the local search scans between two looks at the clock
 
 
 @dataclass(frozen=True)
@@ -292,6 +299,8 @@ class _Search:
             order = self.rng.permutation(self.targets)
             self._search(routes, lens, pre, rcost, route_of, pos, order)
             ind = self._from_arrays(routes, lens, rcost)
+            if self.halt():
+                return ind
             value, cut = split_auto(self.cost, ind.giant, self.m, self.limit)
             if not value < ind.makespan * (1 - 1e-12):
                 return ind
@@ -300,18 +309,24 @@ class _Search:
 
     def _search(self, routes: np.ndarray, lens: np.ndarray, pre: np.ndarray, rcost: np.ndarray,
                 route_of: np.ndarray, pos: np.ndarray, order: np.ndarray) -> None:
-        """The local search to a local optimum (in chunks of moves, so that a long search on
-        a big field still sees the deadline); with ``or_opt``, then or-3opt on every route
-        and the two in turn from the targets the other moved, while either moves any."""
+        """The local search to a local optimum, as calls of up to LS_CHUNK moves (each
+        starting with a full pass) run in parts of LS_SCANS targets scanned, so that a long
+        search on a big field still sees the deadline; with ``or_opt``, then or-3opt on
+        every route and the two in turn from the targets the other moved, while either
+        moves any."""
         done = 0
         max_moves = self.params.max_moves
         while done < max_moves:
             step = min(LS_CHUNK, max_moves - done)
-            made = local_search(self.cost, self.neigh, routes, lens, pre, rcost, route_of,
-                                pos, order, self.limit, step)
+            paused = search_state(routes, lens, rcost, self.n + 1)
+            made = 0
+            while made < step and paused[0][DONE] == 0:
+                made += local_search_resume(self.cost, self.neigh, routes, lens, pre, rcost,
+                                            route_of, pos, order, self.limit, step - made,
+                                            LS_SCANS, *paused)
+                if self.halt():
+                    return
             done += made
-            if self.halt():
-                return
             if made < step:
                 break
         if self.params.or_opt:
@@ -348,6 +363,8 @@ class _Search:
             made += or_opt_route(self.cost, self.neigh, routes, lens, pre, rcost, route_of, pos,
                                  int(r), self.params.or_opt_len, self.params.max_moves, active,
                                  touched, full)
+            if self.halt():
+                break
         return made, touched
 
     def educate(self, giant: np.ndarray) -> Individual | None:
