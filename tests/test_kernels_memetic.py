@@ -75,21 +75,27 @@ def _routes_of(cost, giant, bounds, m):
     return [list(routes[r, 1 : lens[r] + 1]) for r in range(m)]
 
 
+def _searchable(n, m, seed, limited):  # type: ignore[no-untyped-def]
+    """A random mission's cost matrix, a giant tour, an endurance limit (inf unless
+    ``limited``), the tour's best split within it, 5-neighbour lists and a scan order."""
+    rng = np.random.default_rng(seed)
+    cost = np.array(random_mission(rng, n, m).cost_matrix())
+    giant = rng.permutation(n).astype(np.int64) + 1
+    limit = _feasible_limit(cost, giant, m, rng) if limited else np.inf
+    value, bounds = split_auto(cost, giant, m, limit)
+    assert np.isfinite(value)
+    neigh = neighbour_lists(cost, 5)
+    order = rng.permutation(n).astype(np.int64) + 1
+    return rng, cost, giant, limit, bounds, neigh, order
+
+
 @settings(max_examples=40, deadline=None)
 @given(st.integers(2, 14), st.integers(1, 4), seeds, st.booleans())
 @example(8, 4, 19, False)  # a reversal tie broken differently by rounding, before the fix
 @example(8, 4, 8529, False)
 def test_local_search_matches_its_twin(n, m, seed, limited):
-    rng = np.random.default_rng(seed)
-    mission = random_mission(rng, n, m)
-    cost = np.array(mission.cost_matrix())
-    giant = rng.permutation(n).astype(np.int64) + 1
-    limit = _feasible_limit(cost, giant, m, rng) if limited else np.inf
-    value, bounds = split_auto(cost, giant, m, limit)
-    assert np.isfinite(value)
+    _, cost, giant, limit, bounds, neigh, order = _searchable(n, m, seed, limited)
     start = _routes_of(cost, giant, bounds, m)
-    neigh = neighbour_lists(cost, 5)
-    order = rng.permutation(n).astype(np.int64) + 1
     arrays = load_routes(cost, giant, bounds, m)
     local_search(cost, neigh, *arrays, order, limit, 10**6)
     got = _sound_routes(cost, arrays, m, n, limit)
@@ -118,14 +124,7 @@ def _sound_routes(cost, arrays, m, n, limit):  # type: ignore[no-untyped-def]
 @given(st.integers(2, 40), st.integers(1, 4), seeds, st.integers(1, 7), st.booleans())
 def test_local_search_in_parts_honours_the_scan_budget_and_makes_the_same_moves(
         n, m, seed, budget, limited):
-    rng = np.random.default_rng(seed)
-    cost = np.array(random_mission(rng, n, m).cost_matrix())
-    giant = rng.permutation(n).astype(np.int64) + 1
-    limit = _feasible_limit(cost, giant, m, rng) if limited else np.inf
-    value, bounds = split_auto(cost, giant, m, limit)
-    assert np.isfinite(value)
-    neigh = neighbour_lists(cost, 5)
-    order = rng.permutation(n).astype(np.int64) + 1
+    _, cost, giant, limit, bounds, neigh, order = _searchable(n, m, seed, limited)
     whole = load_routes(cost, giant, bounds, m)
     want_moves = local_search(cost, neigh, *whole, order, limit, 10**6)
     parts = load_routes(cost, giant, bounds, m)
@@ -154,14 +153,7 @@ def test_local_search_in_parts_honours_the_scan_budget_and_makes_the_same_moves(
 @settings(max_examples=60, deadline=None)
 @given(st.integers(2, 30), st.integers(1, 4), seeds, st.booleans())
 def test_local_search_from_active_targets_matches_its_twin(n, m, seed, limited):
-    rng = np.random.default_rng(seed)
-    cost = np.array(random_mission(rng, n, m).cost_matrix())
-    giant = rng.permutation(n).astype(np.int64) + 1
-    limit = _feasible_limit(cost, giant, m, rng) if limited else np.inf
-    value, bounds = split_auto(cost, giant, m, limit)
-    assert np.isfinite(value)
-    neigh = neighbour_lists(cost, 5)
-    order = rng.permutation(n).astype(np.int64) + 1
+    rng, cost, giant, limit, bounds, neigh, order = _searchable(n, m, seed, limited)
     # nothing active: nothing moves
     arrays = load_routes(cost, giant, bounds, m)
     copy = [a.copy() for a in arrays]

@@ -125,12 +125,12 @@ def check_history(h: History, tol: float = 1e-6) -> HistoryReport:
     return rep
 
 
-def _off(a: np.ndarray, b: np.ndarray) -> bool:
-    return bool(np.linalg.norm(np.asarray(a, dtype=np.float64) - b) > 1e-6)
-
-
 def _off_by(a: np.ndarray, b: np.ndarray, eps: float) -> bool:
     return bool(np.linalg.norm(np.asarray(a, dtype=np.float64) - b) > eps)
+
+
+def _off(a: np.ndarray, b: np.ndarray) -> bool:
+    return _off_by(a, b, 1e-6)
 
 
 def _pt(p: np.ndarray) -> str:
