@@ -76,6 +76,7 @@ from .base import (
     Throttle,
 )
 from .params import FromFile
+from .walk import sorted_no_worse
 
 NAME = "memetic"
 SORTIES = "search"
@@ -111,6 +112,10 @@ class Params(FromFile):
     or_opt_len: longest segment of those moves.
     walk: the ILS keeps a step that does not raise the makespan, even with a longer total,
         and goes on from there (else it keeps only improvements of the best).
+    walk_sorted: on fields of at least ``ils_from`` targets, the walk keeps instead a step
+        whose route costs, sorted longest first, are lexicographically no greater
+        (``walk.py``: a step that shortens a route near the makespan counts; on pcb1173
+        with 10 routes, all of them ended within 0.2 % of the makespan without it).
     kick_after: on fields below ``ils_from``, children without a new best after which the
         search alternates them with kicks on the best solution (None: never).
     kick_every: then one iteration in this many is a batch of kicks (``kick_steps``
@@ -154,6 +159,7 @@ class Params(FromFile):
     ils_scales: tuple[int, int] = (1, 4)
     or_opt: bool = True
     walk: bool = True
+    walk_sorted: bool = True
     or_opt_len: int = 100
     kick_after: int | None = 0
     kick_every: int = 4
@@ -505,7 +511,7 @@ class _Search:
                 nkey = (float(new[3].max()), float(new[3].sum()))
                 if nkey < key:
                     key, found = nkey, new
-                if found is new or (self.params.walk and nkey[0] <= at * (1 + 1e-12)):
+                if found is new or (self.params.walk and self._keeps(new, cur, at)):
                     cur, at = new, nkey[0]
             if self.halt():
                 break
@@ -513,6 +519,12 @@ class _Search:
         if found is None:
             return None
         return self._from_arrays(found[0], found[1], found[3])
+
+    def _keeps(self, new: tuple[np.ndarray, ...], cur: tuple[np.ndarray, ...], at: float) -> bool:
+        """Whether the walk goes on from ``new`` (see ``walk`` and ``walk_sorted``)."""
+        if self.params.walk_sorted and self.n >= self.params.ils_from:
+            return sorted_no_worse(new[3], cur[3])
+        return float(new[3].max()) <= at * (1 + 1e-12)
 
     def ils_scaled(self, best: Individual, steps: int) -> Individual | None:
         """``ils`` with the ruin scaled by one of ``ils_scales`` (see Params), whose moving
