@@ -17,8 +17,9 @@ points (x, y) and the base's in row n. Objective: total work of the sorties + ``
 per non-empty sortie, each within ``limit`` (work) and ``tank`` (litres).
 
 Moves for a target u and each neighbour v: relocate u after or before v; swap u and v
-(different sorties); 2-opt* (u's head + v's tail, v's head + u's tail); 2-opt within a
-sortie. ``route_*`` arrays are rebuilt for a sortie after every move that touches it.
+(different sorties); 2-opt* (u's head + v's tail, v's head + u's tail) and crossed
+(u's head + v's head reversed, the tails joined at their near or far ends: hairpins
+along neighbouring rows, or two sorties merged); 2-opt within a sortie. ``route_*`` arrays are rebuilt for a sortie after every move that touches it.
 """
 
 from __future__ import annotations
@@ -212,6 +213,123 @@ def _turn_change(x: int, p: int, s: int, n: int, turnc: np.ndarray, xy: np.ndarr
 
 
 @njit(cache=True)
+def _cross(u: int, v: int, c_uv: float, n: int, succ: np.ndarray, pred: np.ndarray,
+           route: np.ndarray, pos: np.ndarray, legc: np.ndarray, turnc: np.ndarray,
+           cumw: np.ndarray, cuml: np.ndarray, rwork: np.ndarray, rload: np.ndarray,
+           rsize: np.ndarray, dose: np.ndarray, near: np.ndarray, ncost: np.ndarray,
+           base: np.ndarray, xy: np.ndarray, delay: float, home: float, limit: float,
+           tank: float, swap: float, rtol: float) -> bool:
+    """The crossed 2-opt* of u and v (other sorties), applied when it gains: u's head +
+    v's head reversed (the leg u - v), and the two tails joined either at their near
+    ends (u's tail reversed + v's tail, the leg su - sv) or at their far ends (u's tail +
+    v's tail reversed, the leg between the sorties' last targets), whichever gains more.
+    Two sorties along neighbouring rows become two hairpins; both heads or both tails
+    whole: the two sorties merged into one (one swap fewer)."""
+    ru = route[u]
+    rv = route[v]
+    du_ = n + ru
+    dv_ = n + rv
+    su = succ[u]
+    sv = succ[v]
+    wa = cumw[u] + c_uv + cumw[v] + turn_at(pred[u], u, v, n, xy, delay, home) \
+        + turn_at(u, v, pred[v], n, xy, delay, home)
+    la = cuml[u] + cuml[v]
+    lb = rload[ru] - cuml[u] + rload[rv] - cuml[v]
+    if not _fits(wa, la, limit, tank, rtol) or lb > tank * (1.0 + rtol) + rtol:
+        return False
+    now = rwork[ru] + rwork[rv] - wa
+    if su == du_ and sv == dv_:  # the second sortie ends up empty
+        now += swap
+    best = 1e-9
+    way = 0
+    c_ss = leg(su, sv, n, near, ncost, base)
+    if c_ss >= 0.0:  # near ends joined
+        tail_u = 0.0 if su == du_ else rwork[ru] - cumw[su] - turnc[su]
+        tail_v = 0.0 if sv == dv_ else rwork[rv] - cumw[sv] - turnc[sv]
+        wb = tail_u + c_ss + tail_v + turn_at(succ[su], su, sv, n, xy, delay, home) \
+            + turn_at(su, sv, succ[sv], n, xy, delay, home)
+        if now - wb > best and _fits(wb, lb, limit, tank, rtol):
+            best = now - wb
+            way = 1
+    lu = pred[du_]
+    lv = pred[dv_]
+    if su != du_ and sv != dv_:  # far ends joined
+        c_ll = leg(lu, lv, n, near, ncost, base)
+        if c_ll >= 0.0:
+            # the tails' legs and inner turns, without their base legs and end turns
+            mid_u = 0.0 if su == lu else cumw[lu] - cumw[su] - turnc[su]
+            mid_v = 0.0 if sv == lv else cumw[lv] - cumw[sv] - turnc[sv]
+            wb = base[su] + mid_u + c_ll + mid_v + base[sv]
+            if su == lu:
+                wb += turn_at(du_, su, lv, n, xy, delay, home)
+            else:
+                wb += turn_at(du_, su, succ[su], n, xy, delay, home) \
+                    + turn_at(pred[lu], lu, lv, n, xy, delay, home)
+            if sv == lv:
+                wb += turn_at(dv_, sv, lu, n, xy, delay, home)
+            else:
+                wb += turn_at(dv_, sv, succ[sv], n, xy, delay, home) \
+                    + turn_at(pred[lv], lv, lu, n, xy, delay, home)
+            if now - wb > best and _fits(wb, lb, limit, tank, rtol):
+                best = now - wb
+                way = 2
+    if way == 0:
+        return False
+    buf = np.empty(rsize[ru] + rsize[rv], dtype=np.int64)
+    q = 0
+    x = succ[du_]  # u's head, then v's head backwards
+    while True:
+        buf[q] = x
+        q += 1
+        if x == u:
+            break
+        x = succ[x]
+    x = v
+    while x != dv_:
+        buf[q] = x
+        q += 1
+        x = pred[x]
+    mid = q
+    if way == 1:  # u's tail backwards, then v's tail
+        x = lu
+        while x != u:
+            buf[q] = x
+            q += 1
+            x = pred[x]
+        x = sv
+        while x != dv_:
+            buf[q] = x
+            q += 1
+            x = succ[x]
+    else:  # u's tail, then v's tail backwards
+        x = su
+        while x != du_:
+            buf[q] = x
+            q += 1
+            x = succ[x]
+        x = lv
+        while x != v:
+            buf[q] = x
+            q += 1
+            x = pred[x]
+    prev = du_
+    for i in range(mid):
+        succ[prev] = buf[i]
+        prev = buf[i]
+    succ[prev] = du_
+    prev = dv_
+    for i in range(mid, q):
+        succ[prev] = buf[i]
+        prev = buf[i]
+    succ[prev] = dv_
+    rebuild(ru, n, succ, pred, route, pos, legc, turnc, cumw, cuml, rwork, rload, rsize,
+            dose, near, ncost, base, xy, delay, home)
+    rebuild(rv, n, succ, pred, route, pos, legc, turnc, cumw, cuml, rwork, rload, rsize,
+            dose, near, ncost, base, xy, delay, home)
+    return True
+
+
+@njit(cache=True)
 def try_node(u: int, n: int, succ: np.ndarray, pred: np.ndarray, route: np.ndarray,
              pos: np.ndarray, legc: np.ndarray, turnc: np.ndarray, cumw: np.ndarray,
              cuml: np.ndarray, rwork: np.ndarray, rload: np.ndarray, rsize: np.ndarray,
@@ -357,6 +475,10 @@ def try_node(u: int, n: int, succ: np.ndarray, pred: np.ndarray, route: np.ndarr
                     rebuild(rv, n, succ, pred, route, pos, legc, turnc, cumw, cuml, rwork,
                             rload, rsize, dose, near, ncost, base, xy, delay, home)
                     return True
+            if _cross(u, v, c_uv, n, succ, pred, route, pos, legc, turnc, cumw, cuml, rwork,
+                      rload, rsize, dose, near, ncost, base, xy, delay, home, limit, tank,
+                      swap, rtol):
+                return True
         else:
             # 2-opt within the sortie, making the leg u - v
             if pos[u] < pos[v]:

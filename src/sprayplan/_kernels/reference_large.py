@@ -143,6 +143,12 @@ def improving_move(sorties, near, ncost, base, dose, limit, tank, swap, rtol=1e-
                 new[ru] = a[:qu + 1] + b[qv:]
                 new[rv] = b[:qv] + a[qu + 1:]
                 cands.append(("2-opt*", new))
+                for far in (False, True):  # crossed: the heads joined at u - v, the
+                    new = [list(s) for s in sorties]  # tails at their near or far ends
+                    new[ru] = a[:qu + 1] + b[:qv + 1][::-1]
+                    new[rv] = a[qu + 1:] + b[qv + 1:][::-1] if far else \
+                        a[qu + 1:][::-1] + b[qv + 1:]
+                    cands.append(("2-opt*x", new))
             else:
                 new = [list(s) for s in sorties]
                 lo, hi = (qu + 1, qv) if qu < qv else (qv, qu - 1)
