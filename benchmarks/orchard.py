@@ -228,13 +228,14 @@ def report_size(n: int, m: int, seconds: float, seed: int) -> None:
           f"{first['sorties']} sorties, gap {gap(first)}, peak {first['peak_mb']:.0f} MB")
     print(f"memetic, {seconds:g} s limit: ran {full['solve_s']:.1f} s, "
           f"{full['iterations']} iterations, peak {full['peak_mb']:.0f} MB")
-    print(f"{'elapsed s':>10} {'best makespan s':>16} {'improvements':>13}")
+    print(f"{'elapsed s':>10} {'best makespan s':>16} {'gap LB':>7} {'improvements':>13}")
     hist = full["history"]
     marks = sorted({hist[0][0], *(f * seconds for f in (0.05, 0.1, 0.25, 0.5, 0.75, 1.0))})
     for t in marks:
         seen = [v for s, v in hist if s <= t]
         if seen:
-            print(f"{t:10.1f} {min(seen):16.1f} {len(seen) - 1:13d}")
+            print(f"{t:10.1f} {min(seen):16.1f} {100 * (min(seen) / full['bound'] - 1):6.2f}% "
+                  f"{len(seen) - 1:13d}")
     print(f"final: makespan {full['makespan']:.1f} s, {full['sorties']} sorties, "
           f"gap to the bound {gap(full)}")
     print_spent(full.get("stats", {}))

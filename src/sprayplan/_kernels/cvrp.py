@@ -19,7 +19,8 @@ per non-empty sortie, each within ``limit`` (work) and ``tank`` (litres).
 Moves for a target u and each neighbour v: relocate u after or before v; swap u and v
 (different sorties); 2-opt* (u's head + v's tail, v's head + u's tail) and crossed
 (u's head + v's head reversed, the tails joined at their near or far ends: hairpins
-along neighbouring rows, or two sorties merged); 2-opt within a sortie. ``route_*`` arrays are rebuilt for a sortie after every move that touches it.
+along neighbouring rows, or two sorties merged); 2-opt within a sortie. ``route_*``
+arrays are rebuilt for a sortie after every move that touches it.
 """
 
 from __future__ import annotations
