@@ -383,3 +383,34 @@ def test_a_part_is_split_along_the_rows_when_that_totals_less():
     given = _total(split_part(sc, shuffled, kd, dose, None), kd)
     assert part.sol.objective(kd.swap) < given
     assert sorted(t for s in part.sorties() for t in s) == list(range(mis.n))
+
+
+def test_the_start_takes_the_tour_whose_parts_finish_first(monkeypatch):
+    """On rows with a fast and a slow type, the start tries the Hilbert curve and the row
+    tour both ways; here the far rows first wins: the fast type flies them, and the plan
+    is shorter than from the Hilbert curve alone."""
+    import sprayplan.large.mixed as mixed_mod
+
+    fast = Drone(speed=6.0, endurance=150.0, tank=3.0, swap_time=7.0, motion="vehicle")
+    slow = Drone(speed=3.0, endurance=120.0, tank=1.5, swap_time=7.0, motion="vehicle")
+    xs, ys = np.meshgrid(np.arange(16) * 2.0, np.arange(10) * 4.5)
+    pts = np.column_stack([xs.ravel(), ys.ravel() + 5.0, np.full(xs.size, 2.0)])
+    mis = Mission.build([15.0, 0.0, 0.0], pts, drones=[fast, fast, slow, slow],
+                        spray_time=1.0, dose=0.2)
+    both = validate(search(mis, method="memetic", stop=MaxIterations(0), seed=0,
+                           progress=None).plan)
+    tours = mixed_mod.start_tours(mis, sparse_costs(mis, 0, 16), False)
+    assert len(tours) == 3
+    for t in tours:
+        assert sorted(t.tolist()) == list(range(mis.n))
+    spans = [mixed_mod.shares(mis, drone_types(mis), [sparse_costs(mis, k, 16) for k in (0, 2)],
+                              t, False)[0] for t in tours]
+    real = mixed_mod.start_tours
+    monkeypatch.setattr(mixed_mod, "start_tours", lambda *a: real(*a)[:1])
+    hilbert = validate(search(mis, method="memetic", stop=MaxIterations(0), seed=0,
+                              progress=None).plan)
+    assert int(np.argmin(spans)) == 2  # the far rows first, to the fast type
+    assert both.metrics.makespan < hilbert.metrics.makespan
+    y = np.asarray(mis.flight_points)[1:, 1]
+    mean_y = [float(np.mean([y[t] for s in r.sorties for t in s])) for r in both.routes]
+    assert min(mean_y[:2]) > max(mean_y[2:])

@@ -4,7 +4,9 @@ Drones are grouped into *types*: equal motion class (``Drone.motion_key``), sort
 tank and swap time. Leg costs come per motion class from ``costs.sparse_costs`` (the one
 ``Mission`` leg-time model).
 
-1. Shares: the targets in Hilbert-curve order are cut into one contiguous part per type,
+1. Shares: the targets in Hilbert-curve order (with limits also along the rows, from the
+   base out and from the far side in: whichever parts finish first) are cut into one
+   contiguous part per type,
    sized so that the types finish together: each part is split into the sorties its type
    can fly (``split_turned``: least total work + swaps, each stop charged its turn as
    flown, as ``solve.py`` does; of the part's targets in that order or along their rows,
@@ -245,9 +247,10 @@ def _span(split: Split, kd: DroneType, single: bool) -> float:
 
 
 def shares(mission: Mission, kinds: list[DroneType], costs: list[SparseCosts],
-           tour: np.ndarray, single: bool) -> list[np.ndarray]:
-    """The tour cut into one contiguous part per type, sized towards equal makespans
-    (see the module doc); targets a type cannot fly go to the first type that can."""
+           tour: np.ndarray, single: bool) -> tuple[float, list[np.ndarray]]:
+    """(the longest type's makespan, the parts): the tour cut into one contiguous part
+    per type, sized towards equal makespans (see the module doc); targets a type cannot
+    fly go to the first type that can."""
     ok = capable(mission, kinds)
     dose = np.asarray(mission.dose, dtype=np.float64)
     n = len(tour)
@@ -272,7 +275,20 @@ def shares(mission: Mission, kinds: list[DroneType], costs: list[SparseCosts],
             break
         rate = np.where(spans > 0, sizes / np.maximum(spans, 1e-12), want / want.sum() * n)
         want = 0.5 * want / want.sum() + 0.5 * rate / rate.sum()
-    return best[1]
+    return best
+
+
+def start_tours(mission: Mission, sc: SparseCosts, single: bool) -> list[np.ndarray]:
+    """The giant tours whose cuts into parts the start tries: along a Hilbert curve and,
+    with limits, along the rows (``strips.strip_order``) from the base outwards and from
+    the far side in (the first type then takes the far rows: the fleet's first drones'
+    type, the T40s of a T40 + T20P fleet, fly the long radial legs)."""
+    pts = np.asarray(mission.flight_points)
+    out = [hilbert_order(pts[1:, :2]).astype(np.int64)]
+    if not single:
+        rows = strip_order(pts[1:, :2], np.asarray(sc.near)[:, 0], pts[0, :2])
+        out += [rows, np.ascontiguousarray(rows[::-1])]
+    return out
 
 
 def best_split(sc: SparseCosts, ids_in_order: np.ndarray, kd: DroneType,
@@ -469,7 +485,8 @@ def search(mission: Mission, *, method: str, stop: Stop, seed: int,
     kinds = drone_types(mission)
     single = not mission.has_limits
     costs = [sparse_costs(mission, kd.rep, K) for kd in kinds]
-    tour = hilbert_order(np.asarray(mission.flight_points[1:, :2])).astype(np.int64)
+    tours = start_tours(mission, costs[0], single)
+    tour = tours[0]
     if initial is not None:
         where = np.full(mission.n, -1, dtype=np.int64)
         of = {k: t for t, kd in enumerate(kinds) for k in kd.drones}
@@ -478,7 +495,9 @@ def search(mission: Mission, *, method: str, stop: Stop, seed: int,
                 where[np.asarray(x, dtype=np.int64)] = of[r.drone]
         groups = [tour[where[tour] == t] for t in range(len(kinds))]
     else:
-        groups = shares(mission, kinds, costs, tour, single)
+        # the tour whose parts finish first (their types' own schedules)
+        groups = min((shares(mission, kinds, costs, t, single) for t in tours),
+                     key=lambda got: got[0])[1]
     dose = np.asarray(mission.dose, dtype=np.float64)
     parts = [build_part(costs[t], groups[t], kd, dose, single, rng)
              for t, kd in enumerate(kinds)]
