@@ -11,6 +11,8 @@ import math
 
 import numpy as np
 import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
 
 import sprayplan.large as large
 import sprayplan.mission as mission_mod
@@ -414,3 +416,33 @@ def test_the_start_takes_the_tour_whose_parts_finish_first(monkeypatch):
     y = np.asarray(mis.flight_points)[1:, 1]
     mean_y = [float(np.mean([y[t] for s in r.sorties for t in s])) for r in both.routes]
     assert min(mean_y[:2]) > max(mean_y[2:])
+
+
+@settings(max_examples=4, deadline=None)
+@given(seed=st.integers(0, 1000))
+def test_balanced_types_keep_every_target_and_never_lengthen_the_longest_drone(seed):
+    """Each type's sorties, scheduled again on its drones and balanced: every target once,
+    each sortie within its drone's battery and tank, no drone longer than the longest
+    before (every drone timed on its type, as the flown mean of its sorties)."""
+    from sprayplan.large.mixed import balanced_types
+
+    mis = field(60, seed, fleet("vehicle"))
+    kinds = drone_types(mis)
+    plan = search(mis, method="memetic", stop=MaxIterations(0), seed=seed, progress=None).plan
+    per_drone = [[list(s) for s in r.sorties] for r in plan.routes]
+    costs = [sparse_costs(mis, kd.rep, 16) for kd in kinds]
+    of = {k: kd for kd in kinds for k in kd.drones}
+
+    def loads(pd: list[list[list[int]]]) -> list[float]:
+        return [sum(_flown_mean(mis, of[k].rep, s) for s in x) + of[k].swap * max(0, len(x) - 1)
+                for k, x in enumerate(pd)]
+
+    span, out = balanced_types(mis, kinds, costs, per_drone)
+    assert sorted(t for x in out for s in x for t in s) == list(range(mis.n))
+    after = loads(out)
+    assert span == pytest.approx(max(after), rel=1e-9)
+    assert span <= max(loads(per_drone)) * (1 + 1e-9)
+    for k, x in enumerate(out):
+        for s in x:
+            assert _flown_mean(mis, of[k].rep, s) <= of[k].limit * (1 + 1e-9) + 1e-9
+            assert float(mis.dose[np.asarray(s)].sum()) <= of[k].tank * (1 + 1e-9) + 1e-9

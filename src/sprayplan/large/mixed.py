@@ -19,7 +19,9 @@ tank and swap time. Leg costs come per motion class from ``costs.sparse_costs`` 
    until the stop fires, by ruin-and-recreate on a part (drawn by its size), kept when
    its total does not grow.
 3. With limits, the sorties of every type are assigned to all drones, each sortie timed
-   on every type that can fly it (``sorties/schedule_mixed.py``). Without limits each
+   on every type that can fly it (``sorties/schedule_mixed.py``); at the end each type's
+   sorties are scheduled again on its own drones and evened out by single-target moves
+   between them (``balanced_types``). Without limits each
    drone flies one route of its type; every few iterations a part's routes are joined
    and cut again (min-max), which never lengthens the longest.
 """
@@ -41,6 +43,7 @@ from ..plan import Plan
 from ..solvers.base import Progress, ProgressEvent, Result, Stop
 from ..sorties.schedule import assign, loads
 from ..sorties.schedule_mixed import assign_mixed
+from .balance import balanced
 from .costs import SparseCosts, pair_costs, sparse_costs
 from .solve import (
     ACCEPT,
@@ -51,12 +54,14 @@ from .solve import (
     Sortied,
     Turns,
     _around,
+    _rebuild_all,
     hilbert_order,
     linked,
     local_search,
     rebuild,
     ruin_recreate,
     turn_model,
+    with_legs,
 )
 from .strips import strip_order
 
@@ -565,12 +570,60 @@ def search(mission: Mission, *, method: str, stop: Stop, seed: int,
     if got2[0] < kept[0] * (1 - 1e-12):
         kept = got2
         history.append((time.perf_counter() - t0, got2[0]))
+    if not single:
+        got2 = balanced_types(mission, kinds, costs, kept[1])
+        if got2[0] < kept[0] * (1 - 1e-12):
+            kept = got2
+            history.append((time.perf_counter() - t0, got2[0]))
     plan = Plan.from_sorties(mission, kept[1])
     return Result(plan=plan, method=method, seed=seed, runtime=0.0, iterations=iteration,
                   history=history,
                   stats={"phase": "large-field routes" if single else
                          "large-field mixed-fleet sorties",
                          "types": len(kinds), "sorties": sum(len(s) for s in kept[1])})
+
+
+def balanced_types(mission: Mission, kinds: list[DroneType], costs: list[SparseCosts],
+                   per_drone: list[list[list[int]]]) -> tuple[float, list[list[list[int]]]]:
+    """(makespan, sorties per drone): each type's sorties (those its drones fly)
+    scheduled again on its drones and balanced by single-target moves between them
+    (``balance.balanced`` on the type's costs, on neighbour lists within these sorties),
+    kept per type when its longest drone gets shorter. Every drone timed on its type."""
+    n = mission.n
+    dose = np.asarray(mission.dose, dtype=np.float64)
+    out = [list(x) for x in per_drone]
+    span = 0.0
+    for t, kd in enumerate(kinds):
+        ks = list(kd.drones)
+        sorties = [list(x) for k in ks for x in per_drone[k] if len(x)]
+        if not sorties:
+            continue
+        sc = costs[t]
+        pairs = np.asarray([(a, b) for x in sorties for a, b in zip(x[:-1], x[1:])],
+                           dtype=np.int64).reshape(-1, 2)
+        near, ncost = with_legs(sc, pairs)
+        mine = np.zeros(n, dtype=bool)
+        mine[[u for x in sorties for u in x]] = True
+        near = np.ascontiguousarray(np.where(mine[np.maximum(near, 0)] & (near >= 0), near, -1))
+        turns = turn_model(mission, kd.rep)
+        base = np.asarray(sc.base)
+        sol = linked(n, sorties, 0)
+        _rebuild_all(sol, dose, near, ncost, base, turns)
+        at, now = 0, 0.0  # the type's longest drone as scheduled
+        for k in ks:
+            c = len([x for x in per_drone[k] if len(x)])
+            if c:
+                now = max(now, float(sol.rwork[at:at + c].sum()) + kd.swap * (c - 1))
+            at += c
+        if len(sorties) > len(ks):
+            got = balanced(sol, len(ks), kd.swap, kd.limit, kd.tank, dose, near, ncost, base,
+                           RTOL, turns=turns)
+            if got[0] < now * (1 - 1e-12):
+                now = got[0]
+                for k, g in zip(ks, got[1]):
+                    out[k] = g
+        span = max(span, now)
+    return span, out
 
 
 def _relinked(part: Part, sol: Sortied) -> Sortied:
