@@ -21,16 +21,18 @@ rebuild: Any = cvrp.rebuild
 
 def balanced(sol: Any, m: int, swap: float, limit: float, tank: float, dose: np.ndarray,
              near: np.ndarray, ncost: np.ndarray, base: np.ndarray, rtol: float,
-             max_moves: int = 2000, turns: tuple[np.ndarray, float, float] | None = None
-             ) -> tuple[float, list[list[list[int]]]]:
+             max_moves: int = 2000, turns: tuple[np.ndarray, float, float] | None = None,
+             groups: list[list[int]] | None = None) -> tuple[float, list[list[list[int]]]]:
     """(makespan, sorties per drone) of ``sol`` (a ``solve.Sortied``, changed in place):
-    scheduled, then balanced by target moves (at most ``max_moves``); ``turns``: the
-    kernels' turn arguments (``solve.turn_model``), None for none."""
+    scheduled (``groups``: the drones' sorties, indices among the non-empty ones, instead),
+    then balanced by target moves (at most ``max_moves``); ``turns``: the kernels' turn
+    arguments (``solve.turn_model``), None for none."""
     n = sol.n
     xy, delay, home = (np.zeros((1, 2)), 0.0, 0.0) if turns is None else turns
     routes = [r for r in range(len(sol.rwork)) if sol.rsize[r]]
     dur = [float(sol.rwork[r]) for r in routes]
-    groups = assign(dur, m, swap)
+    if groups is None:
+        groups = assign(dur, m, swap)
     drone_of = np.full(len(sol.rwork), -1, dtype=np.int64)
     for d, g in enumerate(groups):
         for i in g:

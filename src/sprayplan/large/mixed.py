@@ -20,8 +20,8 @@ tank and swap time. Leg costs come per motion class from ``costs.sparse_costs`` 
    its total does not grow.
 3. With limits, the sorties of every type are assigned to all drones, each sortie timed
    on every type that can fly it (``sorties/schedule_mixed.py``); at the end each type's
-   sorties are scheduled again on its own drones and evened out by single-target moves
-   between them (``balanced_types``). Without limits each
+   drones are evened out by single-target moves between their sorties
+   (``balanced_types``). Without limits each
    drone flies one route of its type; every few iterations a part's routes are joined
    and cut again (min-max), which never lengthens the longest.
 """
@@ -585,10 +585,10 @@ def search(mission: Mission, *, method: str, stop: Stop, seed: int,
 
 def balanced_types(mission: Mission, kinds: list[DroneType], costs: list[SparseCosts],
                    per_drone: list[list[list[int]]]) -> tuple[float, list[list[list[int]]]]:
-    """(makespan, sorties per drone): each type's sorties (those its drones fly)
-    scheduled again on its drones and balanced by single-target moves between them
-    (``balance.balanced`` on the type's costs, on neighbour lists within these sorties),
-    kept per type when its longest drone gets shorter. Every drone timed on its type."""
+    """(makespan, sorties per drone): each type's drones balanced by single-target moves
+    between their sorties (``balance.balanced`` on the type's costs and its drones' own
+    schedule, on neighbour lists within these sorties), kept per type when its longest
+    drone gets shorter. Every drone timed on its type."""
     n = mission.n
     dose = np.asarray(mission.dose, dtype=np.float64)
     out = [list(x) for x in per_drone]
@@ -609,15 +609,16 @@ def balanced_types(mission: Mission, kinds: list[DroneType], costs: list[SparseC
         base = np.asarray(sc.base)
         sol = linked(n, sorties, 0)
         _rebuild_all(sol, dose, near, ncost, base, turns)
-        at, now = 0, 0.0  # the type's longest drone as scheduled
+        at, now, groups = 0, 0.0, []  # the type's longest drone as scheduled
         for k in ks:
             c = len([x for x in per_drone[k] if len(x)])
             if c:
                 now = max(now, float(sol.rwork[at:at + c].sum()) + kd.swap * (c - 1))
+            groups.append(list(range(at, at + c)))
             at += c
         if len(sorties) > len(ks):
             got = balanced(sol, len(ks), kd.swap, kd.limit, kd.tank, dose, near, ncost, base,
-                           RTOL, turns=turns)
+                           RTOL, turns=turns, groups=groups)
             if got[0] < now * (1 - 1e-12):
                 now = got[0]
                 for k, g in zip(ks, got[1]):
