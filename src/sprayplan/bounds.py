@@ -93,12 +93,28 @@ def _fastest_cost(mission: Mission) -> np.ndarray:
 
 def _nn_tour_cost(cost: np.ndarray) -> float:
     """Cost of a nearest-neighbour tour from the base (an upper-bound estimate for the ascent)."""
-    order = nearest_neighbour(cost, 0)
-    total, cur = 0.0, 0
-    for nxt in order:
-        total += float(cost[cur, nxt])
-        cur = int(nxt)
-    return total + float(cost[cur, 0])
+    return _nn_tour(cost)[0]
+
+
+def _nn_tour(cost: np.ndarray) -> tuple[float, np.ndarray]:
+    """(cost, nodes 0, targets..., 0) of the nearest-neighbour tour from the base."""
+    nodes = np.concatenate([[0], nearest_neighbour(cost, 0), [0]]).astype(np.int64)
+    total = 0.0
+    for leg in cost[nodes[:-1], nodes[1:]].tolist():  # summed in tour order
+        total += leg
+    return total, nodes
+
+
+def routes_cost(cost: np.ndarray, k: int, tour: tuple[float, np.ndarray]) -> float:
+    """The total cost of k closed routes through every target: ``tour`` (its cost and
+    nodes, as ``_nn_tour``) cut back to the base at its k - 1 cheapest places. No
+    ascent's bound on k routes exceeds it (a real plan's cost, the primal of the ascent)."""
+    total, nodes = tour
+    a, b = nodes[1:-2], nodes[2:-1]  # consecutive targets: a cut between them
+    if k <= 1 or a.size == 0:
+        return total
+    detour = cost[a, 0] + cost[0, b] - cost[a, b]
+    return total + float(np.sort(detour)[: k - 1].sum())
 
 
 def ascent_iterations(n: int) -> int:
@@ -148,7 +164,8 @@ def _spray_start(mission: Mission) -> np.ndarray:
     return -0.5 * np.asarray(mission.node_spray_time)
 
 
-def held_karp_bound(mission: Mission, deadline: float | None = None) -> float:
+def held_karp_bound(mission: Mission, deadline: float | None = None,
+                    tour: float | None = None) -> float:
     """(Held–Karp 1-tree bound of a tour through base and targets) / m.
 
     The m routes joined at the base and shortcut form one tour, so their total cost (flight
@@ -158,13 +175,15 @@ def held_karp_bound(mission: Mission, deadline: float | None = None) -> float:
     cost = _fastest_cost(mission)
     if mission.n < 2:
         return farthest_round_trip(mission) / mission.m
-    tour = _nn_tour_cost(cost)
+    if tour is None:
+        tour = _nn_tour_cost(cost)
     hk = subgradient_ascent(cost, 1, False, ascent_iterations(mission.n), tour,
                             _spray_start(mission), deadline)
     return hk / mission.m
 
 
-def m_tree_bound(mission: Mission, deadline: float | None = None) -> float:
+def m_tree_bound(mission: Mission, deadline: float | None = None,
+                 tour: float | None = None) -> float:
     """(Lagrangian bound on the total of k = min(m, n) routes) / k; the base has degree 2k.
 
     Tighter than the 1-tree when the base is far from the targets: every route pays the
@@ -172,7 +191,9 @@ def m_tree_bound(mission: Mission, deadline: float | None = None) -> float:
     """
     cost = _fastest_cost(mission)
     k = min(mission.m, mission.n)
-    upper = _nn_tour_cost(cost) + 2.0 * (k - 1) * float(np.median(cost[0, 1:]))
+    if tour is None:
+        tour = _nn_tour_cost(cost)
+    upper = tour + 2.0 * (k - 1) * float(np.median(cost[0, 1:]))
     value = subgradient_ascent(cost, k, True, ascent_iterations(mission.n), upper,
                                _spray_start(mission), deadline)
     return value / k
@@ -330,11 +351,20 @@ def bounds(mission: Mission, deadline: float | None = None) -> dict[str, float]:
     if mission.n <= 2000:  # dominated by the 1-tree below, and O(n^2) Python steps
         out["spanning_tree"] = spanning_tree_bound(mission)
     # priced at the fastest drone's speed, which no route can beat
+    cost = _fastest_cost(mission)
+    tour = _nn_tour(cost) if mission.n >= 2 else None
+    k = min(mission.m, mission.n)
+    # an ascent whose value cannot pass the bounds at hand (a real plan's cost caps it)
+    # is skipped when no work bound below needs its value: the best bound stays the same
+    floor = max(out.values()) * (1 + 1e-9) if not mission.has_limits else math.inf
     half = None if deadline is None else 0.5 * (time.perf_counter() + deadline)
-    out["held_karp"] = held_karp_bound(mission, half)
-    complete = half is None or time.perf_counter() < half
-    out["m_tree"] = m_tree_bound(mission, deadline)
-    complete = complete and (deadline is None or time.perf_counter() < deadline)
+    complete = True
+    if tour is None or tour[0] / mission.m > floor:
+        out["held_karp"] = held_karp_bound(mission, half, None if tour is None else tour[0])
+        complete = half is None or time.perf_counter() < half
+    if tour is None or routes_cost(cost, k, tour) / k > max(floor, out.get("held_karp", 0.0)):
+        out["m_tree"] = m_tree_bound(mission, deadline, None if tour is None else tour[0])
+        complete = complete and (deadline is None or time.perf_counter() < deadline)
     if mission.has_limits:
         work = total_work_bound(out, mission)
         out["multi_sortie"] = multi_sortie_bound(mission, work)

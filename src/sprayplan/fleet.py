@@ -193,7 +193,8 @@ class Drone:
         (N, N, 3) temporaries (scipy's ``cdist`` sums the squares in the same order)."""
         p = np.ascontiguousarray(points, dtype=np.float64)
         if not self.vertical_model:
-            out: np.ndarray = cdist(p, p) / self.speed
+            out: np.ndarray = cdist(p, p)
+            out /= self.speed  # in place: no second n x n array
             return out
         h = cdist(p[:, :2], p[:, :2])
         return h / self.speed + self.vertical_time(p[None, :, 2] - p[:, None, 2])

@@ -51,6 +51,15 @@ def _readonly(a: np.ndarray) -> np.ndarray:
     return a
 
 
+def _frozen(a: np.ndarray) -> np.ndarray:
+    """``_readonly`` for an array just computed and held by no one else: frozen in place
+    when it owns its float64 data (an n x n copy costs a fresh 37 MB at n = 2150)."""
+    if a.dtype == np.float64 and a.flags.owndata and a.flags.c_contiguous and a.flags.writeable:
+        a.setflags(write=False)
+        return a
+    return _readonly(a)
+
+
 def _per_target(value: Any, n: int, field: str, what: str, unit: str) -> np.ndarray:
     """One finite value >= 0 per target (a scalar is broadcast), or an InputError naming it."""
     a = np.asarray(value, dtype=np.float64)
@@ -468,7 +477,7 @@ class Mission:
     def time_matrix(self, drone: int = 0) -> np.ndarray:
         """Flight time in seconds between nodes (0 = base), shape (n + 1, n + 1), no spray time."""
         return self._cached(("time", self.drones[drone].motion_key),
-                            lambda: _readonly(self.leg_time(drone)))
+                            lambda: _frozen(self.leg_time(drone)))
 
     @property
     def hold_time(self) -> np.ndarray:

@@ -10,15 +10,19 @@ import numpy as np
 
 from .mission import Mission
 
+BLOCK = 200_000
+
 
 def neighbour_lists(cost: np.ndarray, k: int) -> np.ndarray:
-    """For every node, its k cheapest target neighbours (row 0 unused), built in row blocks."""
+    """For every node, its k cheapest target neighbours (row 0 unused), built in row blocks
+    of at most ``BLOCK`` entries (small blocks reuse their memory; a fresh large one costs
+    more than the selection on a shared machine)."""
     size = cost.shape[0]
     k = max(0, min(k, size - 2))
     out = np.zeros((size, k), dtype=np.int64)
     if k == 0:
         return out
-    block = max(1, 2_000_000 // size)
+    block = max(1, BLOCK // size)
     for a in range(1, size, block):
         b = min(size, a + block)
         rows = np.array(cost[a:b, 1:], dtype=np.float64)

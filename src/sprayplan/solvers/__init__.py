@@ -19,6 +19,7 @@ import numpy as np
 
 from ..bounds import lower_bound
 from ..mission import Mission
+from ..pace import Pace, small_pages
 from ..plan import Plan
 from ..sorties.repair import fit_true_times
 from ..validate import validate
@@ -207,7 +208,14 @@ def solve(
     # compile first (once per process), so that the limit counts only this mission's work
     warm_up(method)
     warm_up_all(heights=mission.heights is not None, legs=mission.motion == "vehicle")
-    t0 = time.perf_counter()
+    with small_pages():  # fresh n x n matrices without the costly huge-page hint
+        return _solve(mod, mission, time_limit, seed, params, stop, progress, initial)
+
+
+def _solve(mod: Any, mission: Mission, time_limit: float | None, seed: int, params: Any,
+           stop: Stop | None, progress: Progress | None, initial: Plan | None) -> Result:
+    pace = Pace()
+    t0 = pace.wall
     mission.check_feasible()  # it builds the leg times
     if not (mod.SORTIES == "search" and (large_field(mission) or large_mixed(mission))):
         from ..large.memory import check_dense
@@ -216,13 +224,14 @@ def solve(
     if params is None:
         params = mod.Params()
     elif not isinstance(params, mod.Params):
-        raise TypeError(f"params for {method!r} must be {mod.Params.__name__}")
+        raise TypeError(f"params for {mod.NAME!r} must be {mod.Params.__name__}")
     # the time limit bounds the whole call: the bound gets a share of it (its ascents stop
     # early on large fields), the search what is left less the time to check the plan
     bound = lower_bound(mission, None if time_limit is None else t0 + BOUND_SHARE * time_limit)
     runtime = None
     if time_limit is not None:
-        runtime = Deadline(t0 + time_limit - time.perf_counter() - finish_reserve(mission))
+        runtime = Deadline(t0 + time_limit - time.perf_counter()
+                           - finish_reserve(mission, pace.slowdown()))
     criteria = [c for c in (stop, runtime) if c is not None]
     crit: Stop | None = criteria[0] if len(criteria) == 1 else FirstOf(*criteria) if criteria else None
     result = _plan(mod, mission, params, crit, int(seed), progress, initial)
@@ -278,9 +287,16 @@ def _plan(mod: Any, mission: Mission, params: Any, stop: Stop | None, seed: int,
 BOUND_SHARE = 0.2  # of a time limit, at most, for the lower bound
 
 
-def finish_reserve(mission: Mission) -> float:
-    """Seconds kept back from a time limit for building and validating the plan."""
-    return 0.05 + 2e-4 * mission.n
+def finish_reserve(mission: Mission, slowdown: float = 1.0) -> float:
+    """Seconds kept back from a time limit for the search's last step and for building and
+    validating the plan: their CPU time (``FINISH_CPU``, measured: benchmarks/time_limit.py)
+    at the process's pace so far (``slowdown``: wall seconds per CPU second), twice over."""
+    base, per_target = FINISH_CPU["vehicle" if mission.motion == "vehicle" else "paper"]
+    return 2.0 * slowdown * (base + per_target * mission.n)
+
+
+# CPU seconds after the search: (fixed, per target), by motion model
+FINISH_CPU = {"paper": (0.01, 2e-5), "vehicle": (0.02, 6e-5)}
 
 
 __all__ = [
