@@ -20,6 +20,8 @@ from ._kernels.mtree import mtree_value
 from ._kernels.tours import nearest_neighbour
 from .mission import Mission
 
+clock = time.perf_counter  # the deadlines' clock (tests give a slow one)
+
 # mission -> (bounds by name, whether every ascent ran to its end)
 _CACHE: weakref.WeakKeyDictionary[Mission, tuple[dict[str, float], bool]] = \
     weakref.WeakKeyDictionary()
@@ -138,7 +140,7 @@ def subgradient_ascent(cost: np.ndarray, k: int, twice: bool, iterations: int,
     best = -np.inf
     lam, stall = 2.0, 0
     for step_no in range(iterations):
-        if step_no and deadline is not None and time.perf_counter() >= deadline:
+        if step_no and deadline is not None and clock() >= deadline:
             break
         value = mtree_value(cost, pi, k, twice, degree)
         if value > best * (1 + 1e-9) + 1e-12:
@@ -357,14 +359,14 @@ def bounds(mission: Mission, deadline: float | None = None) -> dict[str, float]:
     # an ascent whose value cannot pass the bounds at hand (a real plan's cost caps it)
     # is skipped when no work bound below needs its value: the best bound stays the same
     floor = max(out.values()) * (1 + 1e-9) if not mission.has_limits else math.inf
-    half = None if deadline is None else 0.5 * (time.perf_counter() + deadline)
+    half = None if deadline is None else 0.5 * (clock() + deadline)
     complete = True
     if tour is None or tour[0] / mission.m > floor:
         out["held_karp"] = held_karp_bound(mission, half, None if tour is None else tour[0])
-        complete = half is None or time.perf_counter() < half
+        complete = half is None or clock() < half
     if tour is None or routes_cost(cost, k, tour) / k > max(floor, out.get("held_karp", 0.0)):
         out["m_tree"] = m_tree_bound(mission, deadline, None if tour is None else tour[0])
-        complete = complete and (deadline is None or time.perf_counter() < deadline)
+        complete = complete and (deadline is None or clock() < deadline)
     if mission.has_limits:
         work = total_work_bound(out, mission)
         out["multi_sortie"] = multi_sortie_bound(mission, work)

@@ -290,13 +290,14 @@ BOUND_SHARE = 0.2  # of a time limit, at most, for the lower bound
 def finish_reserve(mission: Mission, slowdown: float = 1.0) -> float:
     """Seconds kept back from a time limit for the search's last step and for building and
     validating the plan: their CPU time (``FINISH_CPU``, measured: benchmarks/time_limit.py)
-    at the process's pace so far (``slowdown``: wall seconds per CPU second), twice over."""
+    at the process's pace so far (``slowdown``: wall seconds per CPU second), 1.5 times over."""
     base, per_target = FINISH_CPU["vehicle" if mission.motion == "vehicle" else "paper"]
-    return 2.0 * slowdown * (base + per_target * mission.n)
+    return 1.5 * slowdown * (base + per_target * mission.n)
 
 
-# CPU seconds after the search: (fixed, per target), by motion model
-FINISH_CPU = {"paper": (0.01, 2e-5), "vehicle": (0.02, 6e-5)}
+# CPU seconds after the search, (fixed, per target), by motion model: at n = 150, 2150
+# and 5000 (paper) and 450 (vehicle, sorties) about 0.003, 0.034, 0.05 and 0.011 s
+FINISH_CPU = {"paper": (0.002, 1.6e-5), "vehicle": (0.004, 4e-5)}
 
 
 __all__ = [
