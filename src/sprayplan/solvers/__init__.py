@@ -234,7 +234,9 @@ def _solve(mod: Any, mission: Mission, time_limit: float | None, seed: int, para
                            - finish_reserve(mission, pace.slowdown()))
     criteria = [c for c in (stop, runtime) if c is not None]
     crit: Stop | None = criteria[0] if len(criteria) == 1 else FirstOf(*criteria) if criteria else None
+    setup = time.perf_counter() - t0  # seconds before the search (stats["setup_time"])
     result = _plan(mod, mission, params, crit, int(seed), progress, initial)
+    result.stats["setup_time"] = setup
     # every sortie in its quicker direction, then within its battery by the real turns
     result.plan = fit_true_times(result.plan.oriented()).with_lower_bound(bound)
     validate(result.plan)
