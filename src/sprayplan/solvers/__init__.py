@@ -292,9 +292,9 @@ BOUND_SHARE = 0.2  # of a time limit, at most, for the lower bound
 def finish_reserve(mission: Mission, slowdown: float = 1.0) -> float:
     """Seconds kept back from a time limit for the search's last step and for building and
     validating the plan: their CPU time (``FINISH_CPU``, measured: benchmarks/time_limit.py)
-    at the process's pace so far (``slowdown``: wall seconds per CPU second), 1.5 times over."""
+    at the process's pace so far (``slowdown``: wall seconds per CPU second), twice over."""
     base, per_target = FINISH_CPU["vehicle" if mission.motion == "vehicle" else "paper"]
-    return 1.5 * slowdown * (base + per_target * mission.n)
+    return 2.0 * slowdown * (base + per_target * mission.n)
 
 
 # CPU seconds after the search, (fixed, per target), by motion model: at n = 150, 2150
