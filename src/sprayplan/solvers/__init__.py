@@ -298,9 +298,10 @@ def finish_reserve(mission: Mission, slowdown: float = 1.0) -> float:
 
 
 # CPU seconds after the search, (fixed, per target), by motion model: at n = 150, 2150
-# and 5000 (paper) and 450 (vehicle, sorties) about 0.003, 0.034, 0.05 and 0.011 s; the
-# fixed part also covers the search's last step and the wait for the CPU under load
-FINISH_CPU = {"paper": (0.008, 1.6e-5), "vehicle": (0.01, 4e-5)}
+# and 5000 (paper) and 450 (vehicle, sorties) about 0.003, 0.034, 0.05 and 0.011 s, up to
+# three times that when a process checks its first plan that large; the fixed part also
+# covers the search's last step and the wait for the CPU under load
+FINISH_CPU = {"paper": (0.008, 3e-5), "vehicle": (0.01, 6e-5)}
 
 
 __all__ = [
