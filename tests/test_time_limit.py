@@ -10,7 +10,7 @@ import pytest
 
 from sprayplan import bounds as B
 from sprayplan import routing
-from sprayplan.pace import Pace, small_pages
+from sprayplan.pace import Pace, PacedDeadline, small_pages
 from sprayplan.solvers import finish_reserve
 
 from .conftest import random_mission
@@ -146,6 +146,24 @@ def test_the_finish_reserve_follows_the_pace():
         pass
     time.sleep(0.06)  # wall time without CPU time: a process that gets a small share
     assert pace.slowdown() >= 4.0
+
+
+class FixedPace(Pace):
+    def __init__(self, slowdown: float) -> None:
+        super().__init__()
+        self.value = slowdown
+
+    def slowdown(self) -> float:
+        return self.value
+
+
+def test_the_paced_deadline_keeps_back_the_finish_at_the_current_pace():
+    pace = FixedPace(5.0)
+    stop = PacedDeadline(time.perf_counter() + 1.0, 0.1, pace)
+    assert 0.4 < stop.remaining() <= 0.5  # 1 s less 0.1 CPU s at 5 wall s per CPU s
+    assert not stop(0.0) and 0.0 <= (stop.fraction() or 0.0) < 0.2
+    pace.value = 12.0  # the share of a core shrinks: the search must stop now
+    assert stop(0.0) and stop.remaining() == 0.0 and stop.fraction() == 1.0
 
 
 def test_small_pages_turns_the_hint_off_and_back():

@@ -51,3 +51,29 @@ def small_pages() -> Iterator[None]:
         yield
     finally:
         switch(before)
+
+
+class PacedDeadline:
+    """A stop at wall-clock ``end`` (``time.perf_counter()`` seconds) less ``cpu`` CPU
+    seconds of work still to do after it, at the pace ``pace`` measures at each check (so
+    a process whose share of a core shrinks during the search stops sooner)."""
+
+    def __init__(self, end: float, cpu: float, pace: Pace) -> None:
+        self.end = float(end)
+        self.cpu = float(cpu)
+        self.pace = pace
+        self.start = time.perf_counter()
+
+    def remaining(self) -> float:
+        """Seconds left to search."""
+        return max(0.0, self.end - time.perf_counter() - self.cpu * self.pace.slowdown())
+
+    def __call__(self, best: float) -> bool:
+        return self.remaining() <= 0.0
+
+    def fraction(self) -> float | None:
+        left = self.remaining()
+        if left <= 0.0:
+            return 1.0
+        spent = time.perf_counter() - self.start
+        return min(1.0, spent / (spent + left))

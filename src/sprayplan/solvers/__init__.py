@@ -19,7 +19,7 @@ import numpy as np
 
 from ..bounds import lower_bound
 from ..mission import Mission
-from ..pace import Pace, small_pages
+from ..pace import Pace, PacedDeadline, small_pages
 from ..plan import Plan
 from ..sorties.repair import fit_true_times
 from ..validate import validate
@@ -230,8 +230,7 @@ def _solve(mod: Any, mission: Mission, time_limit: float | None, seed: int, para
     bound = lower_bound(mission, None if time_limit is None else t0 + BOUND_SHARE * time_limit)
     runtime = None
     if time_limit is not None:
-        runtime = Deadline(t0 + time_limit - time.perf_counter()
-                           - finish_reserve(mission, pace.slowdown()))
+        runtime = PacedDeadline(t0 + time_limit, finish_cpu(mission), pace)
     criteria = [c for c in (stop, runtime) if c is not None]
     crit: Stop | None = criteria[0] if len(criteria) == 1 else FirstOf(*criteria) if criteria else None
     setup = time.perf_counter() - t0  # seconds before the search (stats["setup_time"])
@@ -291,17 +290,22 @@ BOUND_SHARE = 0.2  # of a time limit, at most, for the lower bound
 
 def finish_reserve(mission: Mission, slowdown: float = 1.0) -> float:
     """Seconds kept back from a time limit for the search's last step and for building and
-    validating the plan: their CPU time (``FINISH_CPU``, measured: benchmarks/time_limit.py)
-    at the process's pace so far (``slowdown``: wall seconds per CPU second), twice over."""
+    validating the plan: ``finish_cpu`` at the process's pace (``slowdown``: wall seconds
+    per CPU second; ``PacedDeadline`` measures it at each check of the search)."""
+    return slowdown * finish_cpu(mission)
+
+
+def finish_cpu(mission: Mission) -> float:
+    """CPU seconds to keep for the work after the search: twice ``FINISH_CPU``'s estimate."""
     base, per_target = FINISH_CPU["vehicle" if mission.motion == "vehicle" else "paper"]
-    return 2.0 * slowdown * (base + per_target * mission.n)
+    return 2.0 * (base + per_target * mission.n)
 
 
 # CPU seconds after the search, (fixed, per target), by motion model: at n = 150, 2150
 # and 5000 (paper) and 450 (vehicle, sorties) about 0.003, 0.034, 0.05 and 0.011 s, up to
 # three times that when a process checks its first plan that large; the fixed part also
 # covers the search's last step and the wait for the CPU under load
-FINISH_CPU = {"paper": (0.008, 3e-5), "vehicle": (0.01, 6e-5)}
+FINISH_CPU = {"paper": (0.004, 3e-5), "vehicle": (0.008, 6e-5)}
 
 
 __all__ = [
