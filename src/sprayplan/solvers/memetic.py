@@ -112,10 +112,12 @@ class Params(FromFile):
     or_opt_len: longest segment of those moves.
     walk: the ILS keeps a step that does not raise the makespan, even with a longer total,
         and goes on from there (else it keeps only improvements of the best).
-    walk_sorted: on fields of at least ``ils_from`` targets, the walk keeps instead a step
-        whose route costs, sorted longest first, are lexicographically no greater
-        (``walk.py``: a step that shortens a route near the makespan counts; on pcb1173
-        with 10 routes, all of them ended within 0.2 % of the makespan without it).
+    walk_sorted_below: on fields of at least ``ils_from`` and fewer than this many targets,
+        the walk keeps instead a step whose route costs, sorted longest first, are
+        lexicographically no greater (``walk.py``: a step that shortens a route near the
+        makespan counts; on pcb1173 with 10 routes, all ended within 0.2 % of the makespan
+        without it, at a 2.3 % gap; with it 0.5 %). None: never. On u2152 (2151 targets) it
+        lost 1-2.8 % at 3, 5 and 10 routes (one seed each), hence the bound.
     kick_after: on fields below ``ils_from``, children without a new best after which the
         search alternates them with kicks on the best solution (None: never).
     kick_every: then one iteration in this many is a batch of kicks (``kick_steps``
@@ -159,7 +161,7 @@ class Params(FromFile):
     ils_scales: tuple[int, int] = (1, 4)
     or_opt: bool = True
     walk: bool = True
-    walk_sorted: bool = True
+    walk_sorted_below: int | None = 2000
     or_opt_len: int = 100
     kick_after: int | None = 0
     kick_every: int = 4
@@ -179,6 +181,8 @@ class Params(FromFile):
             raise ValueError("memetic: default_patience must be >= 1")
         if self.near_from is not None and self.near_from < 1:
             raise ValueError("memetic: near_from must be >= 1 or None")
+        if self.walk_sorted_below is not None and self.walk_sorted_below < 1:
+            raise ValueError("memetic: walk_sorted_below must be >= 1 or None")
         if self.child_every is not None and self.child_every < 1:
             raise ValueError("memetic: child_every must be >= 1 or None")
         if self.kick_after is not None and self.kick_after < 0:
@@ -521,8 +525,9 @@ class _Search:
         return self._from_arrays(found[0], found[1], found[3])
 
     def _keeps(self, new: tuple[np.ndarray, ...], cur: tuple[np.ndarray, ...], at: float) -> bool:
-        """Whether the walk goes on from ``new`` (see ``walk`` and ``walk_sorted``)."""
-        if self.params.walk_sorted and self.n >= self.params.ils_from:
+        """Whether the walk goes on from ``new`` (see ``walk`` and ``walk_sorted_below``)."""
+        below = self.params.walk_sorted_below
+        if below is not None and self.params.ils_from <= self.n < below:
             return sorted_no_worse(new[3], cur[3])
         return float(new[3].max()) <= at * (1 + 1e-12)
 
