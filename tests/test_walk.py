@@ -38,3 +38,11 @@ def test_shorter_second_route_counts_longer_longest_does_not():
     assert not sorted_no_worse(np.array([10.5, 1.0, 1.0]), cur)
     with pytest.raises(ValueError):
         sorted_no_worse(np.array([1.0]), cur)
+
+
+def test_walk_sorted_below_is_checked():
+    from sprayplan.solvers.memetic import Params
+
+    with pytest.raises(ValueError):
+        Params(walk_sorted_below=0)
+    assert Params(walk_sorted_below=None).walk_sorted_below is None
