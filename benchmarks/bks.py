@@ -13,7 +13,8 @@ switched off (``Params`` with ``or_opt=False, kick_after=None, walk=False``, and
 large fields ``route_tsp=False, near_from=None, child_every=2``: the solver as it was
 before them), side by side in the same run; ``--variants`` names the variants to run
 instead (keys of ``VARIANTS``; ``no-again``: without ``kick_again``, the small budgets'
-back-to-back batches of kicks). With ``--cpu-time`` every clock the solve reads is the
+back-to-back batches of kicks; ``again``: with them at any budget, not only up to
+``kick_again_within`` seconds). With ``--cpu-time`` every clock the solve reads is the
 process's CPU time, so a budget is CPU seconds: what a run on a core of its own would
 get, on a shared machine where wall-clock budgets give each run only part of a core.
 Prints one row per cell (mean and worst gap to the BKS over the seeds, per variant) and
@@ -50,7 +51,8 @@ TARGETS = {("n<=300", 30.0): (0.3, 0.8, "mean <= 0.3 %, no cell above 0.8 %"),
 VARIANTS = {"new": memetic.Params(),
             "baseline": memetic.Params(or_opt=False, kick_after=None, walk=False, route_tsp=False,
                                        near_from=None, child_every=2),
-            "no-again": memetic.Params(kick_again=False)}
+            "no-again": memetic.Params(kick_again=False),
+            "again": memetic.Params(kick_again_within=None)}
 
 
 def _run(task: tuple[str, str, int, float, int, str, bool]) -> tuple[float, float]:

@@ -64,6 +64,7 @@ from .._kernels.tours import broken_pairs, nearest_neighbour, order_crossover, r
 from ..mission import Mission
 from ..plan import Plan
 from ..routing import bearings, endurance_limit, mean_angle, neighbour_lists
+from ..stop import seconds_left
 from .base import (
     FirstOf,
     MaxRuntime,
@@ -119,6 +120,8 @@ class Params(FromFile):
     kick_again: while the first (random) members are being made, a batch of kicks that
         improved the best is followed by another at once (short budgets reach good plans
         from the best start sooner than from random ones; later the schedule is as without).
+    kick_again_within: kick_again only in runs whose time budget is at most this many
+        seconds, or unknown (at 30 s the random members it skips find more; None: any budget).
     child_every: on fields of at least ``ils_from`` targets, one iteration in this many
         makes a child; the others are ILS batches (or the TSP phase). None: no children
         there (a child's local search on the whole field costs more than the ILS batches
@@ -159,6 +162,7 @@ class Params(FromFile):
     kick_every: int = 4
     kick_steps: int = 20
     kick_again: bool = True
+    kick_again_within: float | None = 5.0
     child_every: int | None = None
     near_from: int | None = 400
     route_tsp: bool = True
@@ -175,6 +179,8 @@ class Params(FromFile):
             raise ValueError("memetic: near_from must be >= 1 or None")
         if self.child_every is not None and self.child_every < 1:
             raise ValueError("memetic: child_every must be >= 1 or None")
+        if self.kick_again_within is not None and not self.kick_again_within >= 0:
+            raise ValueError("memetic: kick_again_within must be >= 0 or None")
         if self.kick_after is not None and self.kick_after < 0:
             raise ValueError("memetic: kick_after must be >= 0 or None")
         for name in ("population", "generation", "neighbours", "restart_after", "max_moves",
@@ -611,6 +617,7 @@ def run(mission: Mission, *, params: Params, stop: Stop | None, seed: int,
     iteration = 0
     init_left = init_size
     again = False  # the last batch of kicks improved the best (first members): another next
+    kick_again = params.kick_again and _short_budget(stop, params.kick_again_within)
     due = Throttle()
     first_time = None
 
@@ -653,7 +660,7 @@ def run(mission: Mission, *, params: Params, stop: Stop | None, seed: int,
                 offer(search.ils_scaled(best, params.ils_steps))
             else:
                 found = search.ils(best, params.kick_steps)
-                again = params.kick_again and found is not None and init_left > 0
+                again = kick_again and found is not None and init_left > 0
                 offer(found)
         elif init_left > 0 or len(pop) < 2:
             init_left -= 1
@@ -680,6 +687,12 @@ def run(mission: Mission, *, params: Params, stop: Stop | None, seed: int,
     return Result(plan=plan, method=NAME, seed=seed, runtime=0.0, iterations=iteration,
                   history=history, stats={"restarts": restarts, "first_plan_time": first_time,
                                           "total": best.total})
+
+
+def _short_budget(stop: Stop, within: float | None) -> bool:
+    """True when the run's time budget is at most ``within`` seconds or not known."""
+    left = seconds_left(stop)
+    return within is None or left is None or left <= within
 
 
 def _select_survivors(pop: _Population, mu: int, params: Params) -> None:
