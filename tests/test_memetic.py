@@ -152,6 +152,8 @@ def test_params_are_checked_and_neighbour_lists_are_nearest_first():
         Params(population=0)
     with pytest.raises(ValueError):
         Params(elite=99)
+    with pytest.raises(ValueError, match="kick_again_within"):
+        Params(kick_again_within=-1.0)
     rng = np.random.default_rng(0)
     cost = np.array(random_mission(rng, 30, 2).cost_matrix())
     neigh = neighbour_lists(cost, 6)
@@ -169,9 +171,17 @@ def test_a_spent_budget_still_returns_a_valid_plan():
     assert result.iterations == 0 and len(result.history) >= 1
 
 
-@pytest.mark.parametrize("again", [True, False])
-def test_a_batch_of_kicks_that_improved_is_followed_by_another_with_kick_again(again, monkeypatch):
+@pytest.mark.parametrize(("params", "budget", "again"), [
+    (Params(kick_again=True), None, True),
+    (Params(kick_again=False), None, False),
+    (Params(kick_again=True), 1000.0, False),  # a long budget: not beyond kick_again_within
+    (Params(kick_again=True, kick_again_within=None), 1000.0, True),
+    (Params(kick_again=True, kick_again_within=2000.0), 1000.0, True),
+])
+def test_a_batch_of_kicks_that_improved_is_followed_by_another_with_kick_again(
+        params, budget, again, monkeypatch):
     from sprayplan.solvers import memetic
+    from sprayplan.stop import FirstOf, MaxRuntime
 
     kinds: list[str] = []
     real_ils, real_educate = memetic._Search.ils, memetic._Search.educate
@@ -188,7 +198,8 @@ def test_a_batch_of_kicks_that_improved_is_followed_by_another_with_kick_again(a
     monkeypatch.setattr(memetic._Search, "ils", ils)
     monkeypatch.setattr(memetic._Search, "educate", educate)
     mission = demo_mission(n=40, drones=3, spray_time=2)
-    solve(mission, "memetic", stop=MaxIterations(50), seed=1, params=Params(kick_again=again))
+    stop = MaxIterations(50) if budget is None else FirstOf(MaxIterations(50), MaxRuntime(budget))
+    solve(mission, "memetic", stop=stop, seed=1, params=params)
     after = [b for a, b in itertools.pairwise(kinds[2:]) if a == "better"]  # past the 2 starts
     assert after, "no batch of kicks improved the best"
     assert all(k != "member" for k in after) if again else any(k == "member" for k in after)
