@@ -101,6 +101,24 @@ def test_skipped_ascents_leave_the_best_bound_as_it_was(case):
     assert B.lower_bound(mission) == max(every)
 
 
+@pytest.mark.parametrize("case", range(6))
+def test_with_limits_both_ascents_run_for_the_work_bound(case):
+    """A mission with battery and tank limits needs both ascents' values (its work bound
+    is built on them), so neither is skipped."""
+    from sprayplan import Drone, Mission
+
+    rng = np.random.default_rng(5000 + case)
+    n = int(rng.integers(4, 25))
+    pts = rng.uniform(0, 40, size=(n, 3))
+    mission = Mission.build([0, 0, 0], pts, drones=[
+        Drone(speed=2.0, endurance=120.0, swap_time=20.0, tank=1.0, reserve=5.0)] * 2,
+        spray_time=rng.uniform(0.5, 3.0, size=n), dose=rng.uniform(0.1, 0.3, size=n))
+    assert mission.has_limits
+    got = B.bounds(mission)
+    assert got["held_karp"] == B.held_karp_bound(mission)
+    assert got["m_tree"] == B.m_tree_bound(mission)
+
+
 @pytest.mark.parametrize("case", range(12))
 def test_the_cap_is_the_cost_of_real_routes_and_above_the_m_tree(case):
     rng = np.random.default_rng(4000 + case)

@@ -358,7 +358,7 @@ def bounds(mission: Mission, deadline: float | None = None) -> dict[str, float]:
     k = min(mission.m, mission.n)
     # an ascent whose value cannot pass the bounds at hand (a real plan's cost caps it)
     # is skipped when no work bound below needs its value: the best bound stays the same
-    floor = max(out.values()) * (1 + 1e-9) if not mission.has_limits else math.inf
+    floor = max(out.values()) * (1 + 1e-9) if not mission.has_limits else -math.inf
     half = None if deadline is None else 0.5 * (clock() + deadline)
     complete = True
     if tour is None or tour[0] / mission.m > floor:
