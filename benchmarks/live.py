@@ -318,7 +318,7 @@ def campaign(n_scen: int, trees: int, scale: float, seed: int, jobs: int,
           f"{totals['auto_uploads']}; re-plans {len(lat)}, decision + hold + uploads + resume "
           f"p50 {np.median(lat) if lat else 0:.3f} s, max {max(lat, default=0):.3f} s; "
           f"wall {wall:.0f} s")
-    print(f"ground station staleness (vehicle s): battery report age when handled p50 "
+    print(f"ground station staleness (vehicle s): battery (and spray end) report age when handled p50 "
           f"{np.median(lags) if lags else 0:.2f}, p99 "
           f"{np.percentile(lags, 99) if lags else 0:.2f}, max {max(lags, default=0):.2f} over "
           f"{len(lags)}; RTL sent to taken p50 {np.median(rtts) if rtts else 0:.2f}, max "

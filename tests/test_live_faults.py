@@ -325,3 +325,31 @@ def test_the_spray_check_keeps_the_ground_stations_staleness_in_hand(plan: Plan)
         st.pct = 50
         mc._check_battery_spraying(st, 10.0)
         assert bool(sent) == home, (lag, sent)
+
+
+def test_a_late_report_of_a_sprays_end_counts_in_the_staleness(plan: Plan) -> None:
+    """The margin behind campaign scenario 127's breach: the report that a spray is over (MISSION_CURRENT past the
+    hold) comes 1 s old (the vehicle sends it with its next telemetry, stamped with the
+    hold's end), while every battery report is fresh. An RTL decided on such a report acts
+    1 s into the next leg, so at the next tree a battery that covers the rest of the spray,
+    the RTL and the reserve with 1 s to spare (short of the 2 s out and back) sends the
+    drone home at once instead of finishing the spray."""
+    mc, st = _bare(plan)
+    ages = {"now": 0.0}
+    st.link.age = lambda t: ages["now"]
+    x = st.upload.targets
+    ages["now"] = 1.0
+    _visit(mc, st, 0, 10.0, float(mc.tau[x[0]]))  # its end reported 1 s late
+    ages["now"] = 0.0
+    mc.lags.append((12.5, 0.0))  # a fresh battery report since
+    assert list(mc.sprays) == [x[0]]
+    mc._handle(st, 30.0, _Msg("MISSION_ITEM_REACHED", seq=st.upload.arrive[1]))
+    mc._handle(st, 30.0, _Msg("MISSION_ITEM_REACHED", seq=st.upload.hold[1]))
+    d = plan.mission.drones[0]
+    have = float(mc.tau[x[1]]) + fv.rtl_time(plan.mission, 0, mc.fp[x[1] + 1]) + d.reserve + 1.0
+    sent: list[str] = []
+    mc._battery = lambda s, t, h=have: (h, False)  # type: ignore[method-assign]
+    mc._home = lambda s, t, why, out=sent: out.append(why)  # type: ignore[method-assign]
+    st.pct = 50
+    mc._check_battery_spraying(st, 30.0)
+    assert sent, "it finished the spray on a margin the late reports had used up"

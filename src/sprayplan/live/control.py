@@ -210,8 +210,9 @@ class MissionControl:
         self._took: list[float] = []  # vehicle seconds from decision to accepted upload
         self._holds: list[float] = []  # vehicle seconds each hold lasted
         self.mode_rtts: list[float] = []  # wall seconds from a BRAKE sent to its ack
-        # the ground station's lag, in the vehicles' seconds: how old each battery report was
-        # when handled, (report time, age), and from an RTL sent to the vehicle taking it
+        # the ground station's lag, in the vehicles' seconds: how old each battery report (or
+        # report of a spray's end) was when handled, (report time, age), and from an RTL sent
+        # to the vehicle taking it
         self.lags: list[tuple[float, float]] = []
         self.rtts: list[float] = []
         # drone -> trees a lost drone could still spray before its failsafe: given to no one
@@ -312,6 +313,10 @@ class MissionControl:
                 st.servo_on = True
         elif kind == "MISSION_CURRENT" and st.hold is not None and int(msg.seq) > st.hold[1]:
             x, _, t_arr = st.hold
+            # a decision taken on this report (home after the spray) acts as late as the
+            # report is old: a vehicle may send it with its next telemetry, stamped with the
+            # hold's end, so it can be older than any battery report
+            self.lags.append((t, st.link.age(t)))
             st.hold = st.arrived = None
             sprayer = st.servo_on or self.export.sprayer == "sprayer"
             st.servo_on = False
@@ -379,7 +384,7 @@ class MissionControl:
 
     def staleness(self) -> float:
         """Vehicle seconds from a report to a command acting on it: the worst age of a
-        battery report when handled over the last ``STALE_WINDOW`` s of reports, plus the
+        battery report (or of a spray's end) when handled over the last ``STALE_WINDOW`` s of reports, plus the
         worst of the last RTL round trips. A decision whose outcome depends on when it acts
         keeps that much more battery in hand."""
         last = self.lags[-1][0] if self.lags else 0.0
