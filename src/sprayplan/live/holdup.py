@@ -138,8 +138,8 @@ def stop_all(mc: MissionControl, drones: list[_Drone]) -> list[_Drone]:
                 late_v = st.link.vehicle_time() - t_start[st.k] > HOLD_VEHICLE_TIMEOUT
                 # silence by the other vehicles' clocks (all links were just read, so a
                 # loaded ground station takes no one for silent) and by ours since it was
-                # last heard (each link's clock has its own offset, fixed at its first read:
-                # under load they differ by seconds); by ours alone when no other is heard
+                # last heard (each link's clock has its own offset, kept while it is armed:
+                # under load they may differ); by ours alone when no other is heard
                 others = [o.link.vehicle_time() for o in mc.drones
                           if o.alive and o is not st and o.link.t.heard is not None]
                 heard = st.link.t.heard

@@ -1,10 +1,13 @@
 """One vehicle's MAVLink link, ground-station side: telemetry, the mission protocol, commands.
 
-Times: every message gets the vehicle's time, from the ``time_boot_ms`` (or ``time_usec``)
-of the last message that carries one, moved onto the controller's clock by an offset fixed
-at the first such message. So events are timed by the vehicle's clock, also when it runs
-faster than real time (the emulator), and not by when the ground station got round to
-reading them.
+Times: every message gets the vehicle's time, from the ``time_boot_ms`` of the last message
+that carries one, moved onto the controller's clock by an offset: the freshest read seen
+(the largest boot time less the controller's time at its read), re-estimated at every read
+while the vehicle is disarmed and kept while it is armed (a leg's or a spray's duration in
+the record comes from the vehicle's clock alone). So events are timed by the vehicle's
+clock, also when it runs faster than real time (the emulator), and not by when the ground
+station got round to reading them; and a first read that came late (a loaded ground
+station) no longer puts that vehicle's times seconds ahead of the others' for the flight.
 """
 
 from __future__ import annotations
@@ -125,6 +128,19 @@ class Link:
         """Seconds of the vehicle's time since it sent a message of time t, as of now."""
         return max(0.0, self.vehicle_now() - t)
 
+    def _reoffset(self, offset: float) -> None:
+        """Take ``offset`` when it is the first or a fresher one (larger: that read came
+        sooner after its message was sent); the times already given move with it."""
+        if self._offset is None:
+            self._offset = offset
+            return
+        shift = offset - self._offset
+        if shift <= 0.0:
+            return
+        self._offset = offset
+        self._vt -= shift
+        self.skew += shift
+
     def _stamp(self, msg: Any) -> float:
         tb = getattr(msg, "time_boot_ms", None)
         if tb is not None:
@@ -174,14 +190,14 @@ class Link:
             if msg.get_type() != "BAD_DATA":
                 batch.append(msg)
             msg = self.conn.recv_match(blocking=False)
-        if self._offset is None:
-            # the clock offset from the freshest of the messages first read (a backlog that
-            # waited in the socket would put every later time behind the vehicle's)
+        if self._offset is None or not self.t.armed:
+            # the clock offset from the freshest message read (a backlog that waited in the
+            # socket would put every later time behind the vehicle's)
             boot = [float(m.time_boot_ms) / 1000.0 for m in batch
                     if getattr(m, "time_boot_ms", None) is not None
                     and (self.sysid is None or m.get_srcSystem() == self.sysid)]
             if boot:
-                self._offset = max(boot) - self.clock.now()
+                self._reoffset(max(boot) - self.clock.now())
         out: list[tuple[float, Any]] = []
         now = self.clock.now()
         for msg in batch:
