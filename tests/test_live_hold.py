@@ -245,3 +245,43 @@ def test_a_link_whose_clock_runs_behind_is_not_taken_for_silent_while_it_stops(
     assert not any(e["type"] == "lost" for e in mc.log), \
         [e["message"] for e in mc.log if e["type"] == "lost"]
     assert 1 not in mc.failed
+
+
+def test_a_battery_reported_low_while_holding_sends_home_not_resumes(plan: Plan) -> None:
+    """Right before the resume, the reports a holding drone sent during the uploads are
+    read: with a battery that covers its leg's tree, the flight home from it and the
+    reserve (with the resume's round trips) it is resumed; found short of that (a drop
+    while it held), it is sent home from where it holds, never resumed, and its trees go
+    back to a re-plan."""
+    from types import SimpleNamespace
+
+    from sprayplan.export.items import ExportOptions
+    from sprayplan.live.control import MissionControl, _Drone
+    from sprayplan.live.sorties import base_sortie
+    from sprayplan.sim import fleet_view as fv
+
+    m = plan.mission
+    a, b = plan.routes[0].sorties[0][:2]
+    fp = np.asarray(m.flight_points, dtype=np.float64)
+    point = fp[a + 1] + 0.5 * (fp[b + 1] - fp[a + 1])
+    on = float(DRONE.travel_time(point, fp[b + 1])) + float(m.hold_time[b]) \
+        + float(m.route_leg_times(0, [0, a + 1, b + 1, 0])[-1])
+    assert fv.rtl_time(m, 0, point) < on  # the RTL from the hold is the shorter way home
+    outcome = {}
+    for have in (on + holdup.STOP_S + DRONE.reserve + 1.0, on + DRONE.reserve - 1.0):
+        mc = MissionControl.__new__(MissionControl)
+        mc.mission, mc.fp, mc.tau = m, fp, np.asarray(m.hold_time, dtype=np.float64)
+        mc.lags, mc.rtts, mc._low, mc._pending = [], [], {}, []
+        drained, homed = [], []
+        mc._drain = lambda st, out=drained: out.append(st.k)  # type: ignore[method-assign]
+        mc._battery = lambda st, t, h=have: (h, False)  # type: ignore[method-assign]
+        mc._home = lambda st, t, why, out=homed: out.append(why)  # type: ignore[method-assign]
+        st = _Drone(0, SimpleNamespace(vehicle_time=lambda: 10.0), [])  # type: ignore[arg-type]
+        st.phase, st.point, st.next_idx = "hold", point, 1
+        up = base_sortie(m, 0, list(plan.routes[0].sorties[0]), ExportOptions())
+        forced: set[int] = set()
+        go = holdup.still_covered(mc, [(st, up)], forced)
+        assert drained == [0]
+        outcome[have > on + DRONE.reserve] = (bool(go), bool(homed), forced, mc._pending)
+    assert outcome[True] == (True, False, set(), [])
+    assert outcome[False] == (False, True, {0}, ["drone 1 low battery"])

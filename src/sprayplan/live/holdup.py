@@ -238,6 +238,36 @@ def home_now(mc: MissionControl, st: _Drone, t: float, kept: list[int], done: fl
             f"home from where it holds ({rtl:.0f} s)")
 
 
+def still_covered(mc: MissionControl, jobs: list[tuple[_Drone, Upload]], forced: set[int]
+                  ) -> list[tuple[_Drone, Upload]]:
+    """The holding drones to resume: each one's reports since the re-plan read (a battery
+    drop while it held, reported during the uploads), those whose battery no longer covers
+    the tree of their leg, the flight home from it and the reserve (``home_now``, with the
+    resume's own round trips allowed) sent home from where they hold instead."""
+    out = []
+    for st, up in jobs:
+        mc._drain(st)  # holding: its reports update the record, no decision acts on them
+        if not st.alive or st.phase != "hold":
+            continue
+        i = st.next_idx
+        if i >= len(up.targets):
+            out.append((st, up))
+            continue
+        x = up.targets[i]
+        t = st.link.vehicle_time()
+        done = t + STOP_S + mc.staleness() + float(
+            mc.mission.drones[st.k].travel_time(st.point, mc.fp[x + 1])) + float(mc.tau[x])
+        short = home_now(mc, st, t, list(up.targets[:i + 1]), done)
+        if short is None:
+            out.append((st, up))
+            continue
+        mc._low.pop(st.k, None)
+        mc._home(st, t, short + " (its battery reported while it held)")
+        forced.add(st.k)
+        mc._pending.append(f"drone {st.k + 1} low battery")
+    return out
+
+
 def replan_hold(mc: MissionControl, why: str, forced: set[int], wall0: float) -> bool:
     """One re-plan by hold, upload, resume (see the module doc). False: try again."""
     m = mc.mission
@@ -348,6 +378,7 @@ def replan_hold(mc: MissionControl, why: str, forced: set[int], wall0: float) ->
             mc.fail(st.k, "its new mission could not be uploaded and verified while it held",
                     listening=True)
             ok = False
+    resume = still_covered(mc, resume, forced)
     try:
         resume_all(mc, resume)
     except LinkError as e:  # pragma: no cover - command_all does not raise
