@@ -32,7 +32,7 @@ class _Msg:
     def get_type(self) -> str:
         return self._kind
 
-    def get_srcSystem(self) -> int:  # noqa: N802 - pymavlink's name
+    def get_srcSystem(self) -> int:  # pymavlink's name
         return 1
 
 

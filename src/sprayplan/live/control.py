@@ -384,9 +384,9 @@ class MissionControl:
 
     def staleness(self) -> float:
         """Vehicle seconds from a report to a command acting on it: the worst age of a
-        battery report (or of a spray's end) when handled over the last ``STALE_WINDOW`` s of reports, plus the
-        worst of the last RTL round trips. A decision whose outcome depends on when it acts
-        keeps that much more battery in hand."""
+        battery report (or of a spray's end) when handled over the last ``STALE_WINDOW`` s
+        of reports, plus the worst of the last RTL round trips. A decision whose outcome
+        depends on when it acts keeps that much more battery in hand."""
         last = self.lags[-1][0] if self.lags else 0.0
         ages = [a for t, a in self.lags[-256:] if t >= last - STALE_WINDOW]
         return max(ages, default=0.0) + max(self.rtts[-8:], default=0.0)
