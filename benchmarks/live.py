@@ -25,6 +25,11 @@ handling, and from an RTL sent to the vehicle taking it).
     python benchmarks/live.py --scenarios 200 [--scale 30] [--trees 12] [--seed 0] [--jobs 2]
         [--only 42,45]  (those scenarios alone, same draws; --latency-runs 0 skips part 1)
         [--stall 0.01]  (wall seconds of a stall before the emulated time runs at real speed)
+        [--lead 2]  (also at real speed while the ground station is that many vehicle seconds
+                     behind the reports it has still to handle, a loaded machine: the emulator
+                     streams its reports in the vehicles' time, so they slow down too; at 30
+                     times real speed it would send a ground station that fell behind far more
+                     reports per wall second than it could read; inf: no bound)
 """
 
 from __future__ import annotations
@@ -65,6 +70,7 @@ LATENCY_ITERATIONS = 3000
 EXPORT = ExportOptions(crown_radius=0.6, crown_margin=0.5)
 UPLOAD = [FlyOptions().upload]  # --upload, set before the (forked) workers start
 STALL = [0.01]  # --stall (0: unpaced), likewise
+LEAD = [2.0]  # --lead, likewise
 
 
 def geo_demo(n: int, drones: int, endurance: float) -> Mission:
@@ -102,7 +108,8 @@ def ports(n: int) -> list[int]:
 def fly(plan: Plan, faults: list[Faults], scale: float, operator: list[tuple[float, str]],
         seed: int = 0) -> tuple[MissionControl, list, object]:
     m = plan.mission
-    clock = PacedClock(scale, stall=STALL[0]) if STALL[0] > 0 else ScaledClock(scale)
+    clock = PacedClock(scale, stall=STALL[0], lead=LEAD[0]) if STALL[0] > 0 \
+        else ScaledClock(scale)
     ps = ports(m.m)
     emu = EmulatorProcess(m, ps, clock, faults).start()
     mc = MissionControl(plan, {k: f"udp:127.0.0.1:{p}" for k, p in enumerate(ps)},
@@ -324,7 +331,7 @@ def campaign(n_scen: int, trees: int, scale: float, seed: int, jobs: int,
           f"{len(lags)}; RTL sent to taken p50 {np.median(rtts) if rtts else 0:.2f}, max "
           f"{max(rtts, default=0):.2f} over {len(rtts)}; in-flight uploads withheld at their "
           f"last item (the vehicle past its take-over point: sent home) {totals['withheld']}; "
-          f"clock {f'paced, stall {STALL[0]:g} s' if STALL[0] > 0 else 'unpaced'}")
+          f"clock {f'paced, stall {STALL[0]:g} s, lead {LEAD[0]:g} s' if STALL[0] > 0 else 'unpaced'}")
 
 
 def main() -> None:
@@ -344,9 +351,14 @@ def main() -> None:
     ap.add_argument("--stall", type=float, default=STALL[0],
                     help="wall seconds a process may stall before the emulated time runs at "
                          "real speed (0: unpaced)")
+    ap.add_argument("--lead", type=float, default=LEAD[0],
+                    help="vehicle seconds the ground station may fall behind the reports it "
+                         "has still to handle before the emulated time runs at real speed "
+                         "(inf: no bound)")
     a = ap.parse_args()
     UPLOAD[0] = a.upload
     STALL[0] = a.stall
+    LEAD[0] = a.lead
     print(f"machine: {platform.node()} {platform.machine()}, python {sys.version.split()[0]}")
     if a.latency_runs > 0:
         latency(a.latency_scale, a.latency_runs)

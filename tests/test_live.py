@@ -39,6 +39,9 @@ from sprayplan.sim.output import timeline_dict
 from .geo_data import BASE_L93, l93_csv, survey
 
 SCALE = 30.0
+# vehicle seconds the ground station may fall behind its reports before the emulated time
+# (and the reports, streamed in it) slow to real speed: a loaded machine
+LEAD = 2.0
 COLUMNS = "id=tree_no,x=x_l93,y=y_l93,ground_alt=ground_z_m,height=height_m"
 
 
@@ -80,10 +83,10 @@ def _at(clock: ScaledClock, t: float, fn: Callable[[str], None], arg: str,
 def _fly(plan: Plan, faults: list[Faults], operator: list[tuple[float, str]] = (),
          clock: ScaledClock | None = None,
          **opts: object) -> tuple[MissionControl, list[VehicleRecord], object]:
-    """Fly ``plan`` on the emulator at SCALE, paced (emulator.PacedClock) unless ``clock``
-    is given; ``operator``: (emulated time, command)."""
+    """Fly ``plan`` on the emulator at SCALE, paced (emulator.PacedClock, with LEAD) unless
+    ``clock`` is given; ``operator``: (emulated time, command)."""
     m = plan.mission
-    clock = PacedClock(SCALE) if clock is None else clock
+    clock = PacedClock(SCALE, lead=LEAD) if clock is None else clock
     ports = _ports(m.m)
     emu = EmulatorProcess(m, ports, clock, faults).start()
     mc = MissionControl(plan, {k: f"udp:127.0.0.1:{p}" for k, p in enumerate(ports)},

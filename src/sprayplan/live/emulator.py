@@ -770,7 +770,8 @@ class EmulatedVehicle:
 
 
 class EmulatorFleet:
-    """Several emulated vehicles run by one background thread (ticks of ``period`` wall s)."""
+    """Several emulated vehicles run by one background thread: reports every ``period`` wall
+    seconds at the clock's full speed (``period`` times its scale in the vehicles' time)."""
 
     def __init__(self, vehicles: list[EmulatedVehicle], clock: ScaledClock,
                  period: float = 0.01) -> None:
@@ -787,15 +788,17 @@ class EmulatorFleet:
         paced = self.clock if isinstance(self.clock, PacedClock) else None
         # paced, it beats at least twice within the clock's stall allowance
         wait = min(self.period, 0.5 * paced.stall) if paced is not None else self.period
+        # the reports' period in the vehicles' time (a flight controller streams at rates of
+        # its own clock): while the paced clock runs at real speed, so do the reports
+        every = self.period * self.clock.scale
         while not self._stop.is_set():
             if paced is not None:
                 paced.beat(PacedClock.EMULATOR)
             ready, _, _ = select.select(socks, [], [], wait)
-            now = time.monotonic()
-            telemetry = now - last >= self.period
-            if telemetry:
-                last = now
             t = self.clock.now()
+            telemetry = t - last >= every
+            if telemetry:
+                last = t
             with self._lock:
                 for v, sock in zip(self.vehicles, socks, strict=True):
                     if telemetry or sock in ready:
