@@ -164,8 +164,9 @@ def test_refused_readback_then_crash_two_failures(plan: Plan) -> None:
 def test_two_failures_lost_link_and_operator_leave_one_drone(plan: Plan) -> None:
     """Drone 1 loses its link, the operator takes drone 2 out: drone 3 does the rest, over
     more than one sortie (a swap, then the next sortie uploaded)."""
+    # no lead (see LEAD): with it this flight ran at real speed for tens of seconds
     mc, vs, h = _fly(plan, [Faults(link_lost_at=35.0), Faults(), Faults()],
-                     operator=[(60.0, "fail drone 2")])
+                     operator=[(60.0, "fail drone 2")], clock=PacedClock(SCALE))
     assert set(mc.failed) == {0, 1}
     _assert_every_tree_once(plan, mc, vs, h)
     assert len(vs[2].landings) >= 2  # drone 3 flew home and out again

@@ -90,8 +90,9 @@ def test_rtl_from_a_spray_point_reached_before_the_command(
         return orig(self, mode)
 
     monkeypatch.setattr(Link, "set_mode", late)
+    # no lead: the stall, reading and queueing the reports, runs at the clock's full speed
     mc, vs, h = _fly(plan, [Faults(battery_drop=(30.0, 50.0)), Faults(), Faults()],
-                     upload="splice")
+                     clock=PacedClock(30.0), upload="splice")
     assert seen and mc.aborted, "the stall did not end at a spray point"
     rep = check_history(h, tol=1e-3)  # type: ignore[arg-type]
     assert rep.ok, rep.violations[:3]
@@ -128,7 +129,9 @@ def test_a_late_upload_never_doses_a_tree_twice(
 
     monkeypatch.setattr(lc, "upload_verified_all", stalled)
     monkeypatch.setattr(lc.MissionControl, "_guard", guard)
-    mc, vs, h = _fly(plan, [Faults(), Faults(), Faults(crash_at=40.0)], upload="splice")
+    # no lead: the vehicles fly on at the clock's full speed while the ground station stalls
+    mc, vs, h = _fly(plan, [Faults(), Faults(), Faults(crash_at=40.0)], clock=PacedClock(30.0),
+                     upload="splice")
     withheld = {e["drone"] for e in mc.log if e["type"] == "upload" and "withheld" in
                 e["message"]}
     homed = {e["drone"] for e in mc.log if e["type"] == "home"}
