@@ -4,7 +4,9 @@ Drones are grouped into *types*: equal motion class (``Drone.motion_key``), sort
 tank and swap time. Leg costs come per motion class from ``costs.sparse_costs`` (the one
 ``Mission`` leg-time model).
 
-1. Shares: the targets in Hilbert-curve order are cut into one contiguous part per type,
+1. Shares: the targets in Hilbert-curve order (with limits also along the rows, from the
+   base out and from the far side in: whichever parts finish first) are cut into one
+   contiguous part per type,
    sized so that the types finish together: each part is split into the sorties its type
    can fly (``split_turned``: least total work + swaps, each stop charged its turn as
    flown, as ``solve.py`` does; of the part's targets in that order or along their rows,
@@ -17,7 +19,9 @@ tank and swap time. Leg costs come per motion class from ``costs.sparse_costs`` 
    until the stop fires, by ruin-and-recreate on a part (drawn by its size), kept when
    its total does not grow.
 3. With limits, the sorties of every type are assigned to all drones, each sortie timed
-   on every type that can fly it (``sorties/schedule_mixed.py``). Without limits each
+   on every type that can fly it (``sorties/schedule_mixed.py``); at the end each type's
+   drones are evened out by single-target moves between their sorties
+   (``balanced_types``). Without limits each
    drone flies one route of its type; every few iterations a part's routes are joined
    and cut again (min-max), which never lengthens the longest.
 """
@@ -39,6 +43,7 @@ from ..plan import Plan
 from ..solvers.base import Progress, ProgressEvent, Result, Stop
 from ..sorties.schedule import assign, loads
 from ..sorties.schedule_mixed import assign_mixed
+from .balance import balanced
 from .costs import SparseCosts, pair_costs, sparse_costs
 from .solve import (
     ACCEPT,
@@ -49,12 +54,14 @@ from .solve import (
     Sortied,
     Turns,
     _around,
+    _rebuild_all,
     hilbert_order,
     linked,
     local_search,
     rebuild,
     ruin_recreate,
     turn_model,
+    with_legs,
 )
 from .strips import strip_order
 
@@ -245,9 +252,10 @@ def _span(split: Split, kd: DroneType, single: bool) -> float:
 
 
 def shares(mission: Mission, kinds: list[DroneType], costs: list[SparseCosts],
-           tour: np.ndarray, single: bool) -> list[np.ndarray]:
-    """The tour cut into one contiguous part per type, sized towards equal makespans
-    (see the module doc); targets a type cannot fly go to the first type that can."""
+           tour: np.ndarray, single: bool) -> tuple[float, list[np.ndarray]]:
+    """(the longest type's makespan, the parts): the tour cut into one contiguous part
+    per type, sized towards equal makespans (see the module doc); targets a type cannot
+    fly go to the first type that can."""
     ok = capable(mission, kinds)
     dose = np.asarray(mission.dose, dtype=np.float64)
     n = len(tour)
@@ -272,7 +280,20 @@ def shares(mission: Mission, kinds: list[DroneType], costs: list[SparseCosts],
             break
         rate = np.where(spans > 0, sizes / np.maximum(spans, 1e-12), want / want.sum() * n)
         want = 0.5 * want / want.sum() + 0.5 * rate / rate.sum()
-    return best[1]
+    return best
+
+
+def start_tours(mission: Mission, sc: SparseCosts, single: bool) -> list[np.ndarray]:
+    """The giant tours whose cuts into parts the start tries: along a Hilbert curve and,
+    with limits, along the rows (``strips.strip_order``) from the base outwards and from
+    the far side in (the first type then takes the far rows: the fleet's first drones'
+    type, the T40s of a T40 + T20P fleet, fly the long radial legs)."""
+    pts = np.asarray(mission.flight_points)
+    out = [hilbert_order(pts[1:, :2]).astype(np.int64)]
+    if not single:
+        rows = strip_order(pts[1:, :2], np.asarray(sc.near)[:, 0], pts[0, :2])
+        out += [rows, np.ascontiguousarray(rows[::-1])]
+    return out
 
 
 def best_split(sc: SparseCosts, ids_in_order: np.ndarray, kd: DroneType,
@@ -469,7 +490,8 @@ def search(mission: Mission, *, method: str, stop: Stop, seed: int,
     kinds = drone_types(mission)
     single = not mission.has_limits
     costs = [sparse_costs(mission, kd.rep, K) for kd in kinds]
-    tour = hilbert_order(np.asarray(mission.flight_points[1:, :2])).astype(np.int64)
+    tours = start_tours(mission, costs[0], single)
+    tour = tours[0]
     if initial is not None:
         where = np.full(mission.n, -1, dtype=np.int64)
         of = {k: t for t, kd in enumerate(kinds) for k in kd.drones}
@@ -478,7 +500,9 @@ def search(mission: Mission, *, method: str, stop: Stop, seed: int,
                 where[np.asarray(x, dtype=np.int64)] = of[r.drone]
         groups = [tour[where[tour] == t] for t in range(len(kinds))]
     else:
-        groups = shares(mission, kinds, costs, tour, single)
+        # the tour whose parts finish first (their types' own schedules)
+        groups = min((shares(mission, kinds, costs, t, single) for t in tours),
+                     key=lambda got: got[0])[1]
     dose = np.asarray(mission.dose, dtype=np.float64)
     parts = [build_part(costs[t], groups[t], kd, dose, single, rng)
              for t, kd in enumerate(kinds)]
@@ -546,12 +570,61 @@ def search(mission: Mission, *, method: str, stop: Stop, seed: int,
     if got2[0] < kept[0] * (1 - 1e-12):
         kept = got2
         history.append((time.perf_counter() - t0, got2[0]))
+    if not single:
+        got2 = balanced_types(mission, kinds, costs, kept[1])
+        if got2[0] < kept[0] * (1 - 1e-12):
+            kept = got2
+            history.append((time.perf_counter() - t0, got2[0]))
     plan = Plan.from_sorties(mission, kept[1])
     return Result(plan=plan, method=method, seed=seed, runtime=0.0, iterations=iteration,
                   history=history,
                   stats={"phase": "large-field routes" if single else
                          "large-field mixed-fleet sorties",
                          "types": len(kinds), "sorties": sum(len(s) for s in kept[1])})
+
+
+def balanced_types(mission: Mission, kinds: list[DroneType], costs: list[SparseCosts],
+                   per_drone: list[list[list[int]]]) -> tuple[float, list[list[list[int]]]]:
+    """(makespan, sorties per drone): each type's drones balanced by single-target moves
+    between their sorties (``balance.balanced`` on the type's costs and its drones' own
+    schedule, on neighbour lists within these sorties), kept per type when its longest
+    drone gets shorter. Every drone timed on its type."""
+    n = mission.n
+    dose = np.asarray(mission.dose, dtype=np.float64)
+    out = [list(x) for x in per_drone]
+    span = 0.0
+    for t, kd in enumerate(kinds):
+        ks = list(kd.drones)
+        sorties = [list(x) for k in ks for x in per_drone[k] if len(x)]
+        if not sorties:
+            continue
+        sc = costs[t]
+        pairs = np.asarray([(a, b) for x in sorties for a, b in zip(x[:-1], x[1:])],
+                           dtype=np.int64).reshape(-1, 2)
+        near, ncost = with_legs(sc, pairs)
+        mine = np.zeros(n, dtype=bool)
+        mine[[u for x in sorties for u in x]] = True
+        near = np.ascontiguousarray(np.where(mine[np.maximum(near, 0)] & (near >= 0), near, -1))
+        turns = turn_model(mission, kd.rep)
+        base = np.asarray(sc.base)
+        sol = linked(n, sorties, 0)
+        _rebuild_all(sol, dose, near, ncost, base, turns)
+        at, now, groups = 0, 0.0, []  # the type's longest drone as scheduled
+        for k in ks:
+            c = len([x for x in per_drone[k] if len(x)])
+            if c:
+                now = max(now, float(sol.rwork[at:at + c].sum()) + kd.swap * (c - 1))
+            groups.append(list(range(at, at + c)))
+            at += c
+        if len(sorties) > len(ks):
+            got = balanced(sol, len(ks), kd.swap, kd.limit, kd.tank, dose, near, ncost, base,
+                           RTOL, turns=turns, groups=groups)
+            if got[0] < now * (1 - 1e-12):
+                now = got[0]
+                for k, g in zip(ks, got[1]):
+                    out[k] = g
+        span = max(span, now)
+    return span, out
 
 
 def _relinked(part: Part, sol: Sortied) -> Sortied:
