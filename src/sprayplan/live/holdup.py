@@ -138,8 +138,8 @@ def stop_all(mc: MissionControl, drones: list[_Drone]) -> list[_Drone]:
                 late_v = st.link.vehicle_time() - t_start[st.k] > HOLD_VEHICLE_TIMEOUT
                 # silence by the other vehicles' clocks (all links were just read, so a
                 # loaded ground station takes no one for silent) and by ours since it was
-                # last heard (each link's clock has its own offset, fixed at its first read:
-                # under load they differ by seconds); by ours alone when no other is heard
+                # last heard (each link's clock has its own offset, kept while it is armed:
+                # under load they may differ); by ours alone when no other is heard
                 others = [o.link.vehicle_time() for o in mc.drones
                           if o.alive and o is not st and o.link.t.heard is not None]
                 heard = st.link.t.heard
@@ -236,6 +236,36 @@ def home_now(mc: MissionControl, st: _Drone, t: float, kept: list[int], done: fl
     return (f"battery {have:.0f} s is below the {on + fv.reserve(d):.0f} s that "
             f"{mc.mission.label(kept[-1])}, the flight home from it and the reserve need; "
             f"home from where it holds ({rtl:.0f} s)")
+
+
+def still_covered(mc: MissionControl, jobs: list[tuple[_Drone, Upload]], forced: set[int]
+                  ) -> list[tuple[_Drone, Upload]]:
+    """The holding drones to resume: each one's reports since the re-plan read (a battery
+    drop while it held, reported during the uploads), those whose battery no longer covers
+    the tree of their leg, the flight home from it and the reserve (``home_now``, with the
+    resume's own round trips allowed) sent home from where they hold instead."""
+    out = []
+    for st, up in jobs:
+        mc._drain(st)  # holding: its reports update the record, no decision acts on them
+        if not st.alive or st.phase != "hold":
+            continue
+        i = st.next_idx
+        if i >= len(up.targets):
+            out.append((st, up))
+            continue
+        x = up.targets[i]
+        t = st.link.vehicle_time()
+        done = t + STOP_S + mc.staleness() + float(
+            mc.mission.drones[st.k].travel_time(st.point, mc.fp[x + 1])) + float(mc.tau[x])
+        short = home_now(mc, st, t, list(up.targets[:i + 1]), done)
+        if short is None:
+            out.append((st, up))
+            continue
+        mc._low.pop(st.k, None)
+        mc._home(st, t, short + " (its battery reported while it held)")
+        forced.add(st.k)
+        mc._pending.append(f"drone {st.k + 1} low battery")
+    return out
 
 
 def replan_hold(mc: MissionControl, why: str, forced: set[int], wall0: float) -> bool:
@@ -348,6 +378,7 @@ def replan_hold(mc: MissionControl, why: str, forced: set[int], wall0: float) ->
             mc.fail(st.k, "its new mission could not be uploaded and verified while it held",
                     listening=True)
             ok = False
+    resume = still_covered(mc, resume, forced)
     try:
         resume_all(mc, resume)
     except LinkError as e:  # pragma: no cover - command_all does not raise
