@@ -285,3 +285,70 @@ def test_a_battery_reported_low_while_holding_sends_home_not_resumes(plan: Plan)
         outcome[have > on + DRONE.reserve] = (bool(go), bool(homed), forced, mc._pending)
     assert outcome[True] == (True, False, set(), [])
     assert outcome[False] == (False, True, {0}, ["drone 1 low battery"])
+
+
+class _Quiet:
+    """A link that sends nowhere (the emulated vehicle is driven by hand)."""
+
+    def __getattr__(self, name: str) -> Any:
+        return lambda *args: None
+
+
+def test_a_leg_resumed_from_a_stop_takes_the_checkers_time_to_its_node(plan: Plan) -> None:
+    """Stopped (BRAKE) on each leg to a tree, then resumed (AUTO): the emulator flies the
+    rest of the leg, from rest where it holds (the point it reports), in the time the
+    history checker gives a leg from a hold, ``travel_time`` from that point to the tree's
+    node, not to the node's mission item (1e-7 degrees: up to 7 mm off it, a millisecond at
+    5 m/s, which with the reports' millisecond stamps broke the checker's 1 ms on short legs)."""
+    from types import SimpleNamespace
+
+    from sprayplan.export.items import ExportOptions
+    from sprayplan.live.emulator import EmulatedVehicle
+    from sprayplan.live.sorties import base_sortie
+
+    m = plan.mission
+    fp = np.asarray(m.flight_points, dtype=np.float64)
+    targets = list(plan.routes[0].sorties[0])
+    up = base_sortie(m, 0, targets, ExportOptions())
+    v = EmulatedVehicle(m, 0, 9, ScaledClock(1.0))
+    v.conn.close()
+    v.conn = SimpleNamespace(mav=_Quiet())
+    v.items = [SimpleNamespace(**{**it, "z": float(np.float32(it["z"]))})  # as sent
+               for it in up.items]
+    reached: dict[int, float] = {}
+    orig = v._reached
+    v._reached = lambda t, seq: (  # type: ignore[method-assign]
+        reached.setdefault(seq, t), orig(t, seq))
+    v.armed = True
+    v.set_mode(0.0, AUTO)
+    t, legs = 0.0, []
+    braked: set[int] = set()
+    while t < 400.0 and not v.landed and len(legs) < len(targets):
+        t += 0.01
+        v._advance_to(t)
+        lg = v.leg
+        if lg is None or lg.seqs[-1] not in up.arrive or lg.seqs[-1] in braked:
+            continue
+        seq = int(lg.seqs[-1])
+        if t < lg.t[0] + 0.6 * (lg.t[-1] - lg.t[0]):
+            continue
+        braked.add(seq)
+        v.set_mode(t, BRAKE)
+        t += 5.0
+        v._advance_to(t)
+        assert v.leg is None and v.braking is None  # at rest
+        lat, lon, alt = v.geo.to_geodetic(v.pos)  # its report, as the ground station reads it
+        rest = np.asarray(v.geo.to_enu(round(float(lat * 1e7)) / 1e7,
+                                       round(float(lon * 1e7)) / 1e7,
+                                       round(float(alt * 1000)) / 1000.0), dtype=np.float64)
+        assert np.array_equal(rest, v.pos)  # it holds the very point it reports
+        v.set_mode(t, AUTO)
+        t0 = t
+        while seq not in reached:
+            t += 0.01
+            v._advance_to(t)
+        x = up.targets[up.arrive.index(seq)]
+        legs.append((reached[seq] - t0, float(DRONE.travel_time(rest, fp[x + 1]))))
+    assert len(legs) == len(targets), legs
+    for got, want in legs:
+        assert got == pytest.approx(want, abs=1e-9), legs

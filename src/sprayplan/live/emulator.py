@@ -376,8 +376,9 @@ class EmulatedVehicle:
         if a is not None and b is not None:  # with the real turn from the heading flown last
             extra, self.course = self.mission.turn_extra(self.k, [a, b], self.course)
             dur = float(self.mission.leg_time(self.k, a, b)) + float(extra[0])
-        else:
-            dur = float(self.d.travel_time(corners[0], corners[-1]))
+        else:  # from a point in the air; to a node: to its point (its item is 1e-7 degrees
+            # off it, up to 7 mm: a millisecond, the checker's whole tolerance on a short leg)
+            dur = float(self.d.travel_time(corners[0], corners[-1] if b is None else self.fp[b]))
             dx, dy = (corners[-1] - corners[0])[:2]
             if math.hypot(dx, dy) > AIR_POINT_EPS:  # as the history checker reads it
                 self.course = math.degrees(math.atan2(dx, dy))
