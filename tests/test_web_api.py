@@ -579,3 +579,33 @@ def test_bad_fleet_fields_on_upload_and_demo(client: TestClient) -> None:
         r = client.post("/api/missions/demo", json={"n": 5, **req})
         assert r.status_code == 422, (req, r.text)
         assert r.json()["field"] == field and f"'{field}'" in r.json()["detail"], r.json()
+
+
+def test_a_plan_job_bounds_within_its_time_limit(monkeypatch: pytest.MonkeyPatch) -> None:
+    """The worker's bound (for the progress gaps) gets the solve's bound share of the job's
+    time limit, and the solve gets what is left, so the job as a whole keeps to its limit."""
+    from types import SimpleNamespace
+
+    from sprayplan.web import worker
+
+    clock = iter(range(100, 10_000, 1))  # each read one second later
+    monkeypatch.setattr(worker, "time", SimpleNamespace(
+        perf_counter=lambda: float(next(clock)), monotonic=time.monotonic))
+    seen: dict[str, Any] = {}
+
+    def bound(mission: Any, deadline: float | None = None) -> float:
+        seen["deadline"] = deadline
+        return 1.0
+
+    def solve(mission: Any, method: str, time_limit: float | None, **kw: Any) -> Any:
+        seen["limit"] = time_limit
+        raise RuntimeError("stop here")
+
+    monkeypatch.setattr(worker, "lower_bound", bound)
+    monkeypatch.setattr(worker, "solve", solve)
+    payload = {"kind": "plan", "method": "greedy", "time_limit": 10.0,
+               "mission": mission_to_dict(Mission.build([0, 0, 0], [[5, 0, 0], [0, 5, 0]], drones=1))}
+    with pytest.raises(RuntimeError, match="stop here"):
+        worker.run_job(None, 1, payload)  # type: ignore[arg-type]
+    assert seen["deadline"] == pytest.approx(100 + worker.BOUND_SHARE * 10.0)
+    assert seen["limit"] == pytest.approx(10.0 - 1.0)  # one clock read after the start

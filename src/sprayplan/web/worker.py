@@ -17,7 +17,7 @@ from typing import Any
 from ..bounds import lower_bound
 from ..errors import InfeasibleError, InputError
 from ..io import mission_from_dict, plan_from_dict, plan_to_dict
-from ..solvers import ProgressEvent, solve
+from ..solvers import BOUND_SHARE, ProgressEvent, solve
 from ..solvers.base import Throttle
 
 
@@ -48,8 +48,12 @@ def run_job(conn: Connection, job_id: int, payload: dict[str, Any]) -> dict[str,
     t0 = time.perf_counter()
     if payload["kind"] == "plan":
         mission = mission_from_dict(payload["mission"])
-        report = _Reporter(conn, job_id, lower_bound(mission))
-        result = solve(mission, method, time_limit=time_limit, seed=seed, progress=report)
+        # the bound for the progress gaps, within the job's time limit (solve reuses it)
+        share = None if time_limit is None else t0 + BOUND_SHARE * time_limit
+        report = _Reporter(conn, job_id, lower_bound(mission, share))
+        left = None if time_limit is None else \
+            max(0.05, time_limit - (time.perf_counter() - t0))
+        result = solve(mission, method, time_limit=left, seed=seed, progress=report)
         plan, iterations, extra = result.plan, result.iterations, {}
     elif payload["kind"] == "replan":
         from .replan import fail_drone
