@@ -82,6 +82,7 @@ COMMIT_SLACK = 2.0  # times the slowest recent in-flight upload, in vehicle seco
 # reports are timed by the last message with a time in it); a hold that ended sooner (a
 # waypoint passed through, a cut hold) is no spray
 HOLD_TOL = 0.25
+SILENT_BEHIND = 2.0  # vehicle s a drone's last report may trail the others' for an upload
 STALE_WINDOW = 30.0  # vehicle seconds of battery reports the staleness is the worst of
 
 
@@ -826,7 +827,12 @@ class MissionControl:
                 continue
             planned = planned_trees(self, st)
             heard = st.link.t.heard
-            silent = heard is None or (self.clock.now() - heard) / self.clock.scale > 1.0
+            others = [o.link.vehicle_time() for o in self.drones
+                      if o is not st and o.alive and o.link.t.heard is not None]
+            # silent by the wall, or behind the others' reports (a link going down, not
+            # yet lost): an upload to it would wait out its timeout while the others wait
+            silent = heard is None or (self.clock.now() - heard) / self.clock.scale > 1.0 \
+                or max(others, default=-math.inf) - st.link.vehicle_time() > SILENT_BEHIND
             if st.phase == "air" and silent:
                 forced.add(st.k)  # no upload to a drone out of touch: it keeps its mission
             cm = self._commit(st, t) if st.phase == "air" and st.k not in forced else None
