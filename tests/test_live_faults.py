@@ -356,3 +356,18 @@ def test_a_late_report_of_a_sprays_end_counts_in_the_staleness(plan: Plan) -> No
     st.pct = 50
     mc._check_battery_spraying(st, 30.0)
     assert sent, "it finished the spray on a margin the late reports had used up"
+
+
+def test_no_upload_waits_on_a_link_going_down(plan: Plan) -> None:
+    """Drone 2's link goes down at 35 s, drone 3 crashes at 39 s, before drone 2 is taken
+    for lost (5 s): the re-plan uploads nothing to drone 2, whose reports trail the others'
+    (an upload to it waited out its step timeout, 60 s of the vehicles' time at real speed
+    under the lead pacing, while drone 1's reports went unhandled); it is lost next.
+    Flown to 60 s."""
+    mc, _, _ = _fly(plan, [Faults(), Faults(link_lost_at=35.0), Faults(crash_at=39.0)],
+                     link_timeout=5.0, upload="splice", max_time=60)
+    msgs = [e["message"] for e in mc.log]
+    assert not any("could not be uploaded" in s or "within 60 s" in s for s in msgs), msgs
+    assert any(e["type"] == "lost" and e["drone"] == 1 for e in mc.log), msgs
+    assert max(mc.latencies) < 5.0, mc.latencies
+    assert max(a for _, a in mc.lags) < 10.0
