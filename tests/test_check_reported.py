@@ -75,3 +75,44 @@ def test_a_leg_from_a_hold_a_report_away_from_its_node_is_that_node(vehicle) -> 
     far = float(d.travel_time(np.zeros(3), np.array([0.0, 0.0, 0.5])))
     assert errors(0.5, far) == []
     assert errors(0.5, 0.0)  # half a metre in no time
+
+
+def _held_then_sent_elsewhere(h, k: int, frac: float, dur: float):  # type: ignore[no-untyped-def]
+    """Drone k stopped ``frac`` of the straight way from the base to its first tree after
+    ``dur`` seconds, held 1 s, then a re-plan sent it on to another tree instead."""
+    first = h.segments[k][0]
+    fp = np.asarray(h.plan.mission.flight_points, dtype=np.float64)
+    x = int(first.node1)
+    d = h.plan.mission.drones[k]
+    # the tree nearest the base, but the one it was flying to
+    y = min((j for j in range(1, len(fp)) if j != x),
+            key=lambda j: float(d.travel_time(first.p0, fp[j])))
+    q = first.p0 + frac * (fp[x] - first.p0)
+    t1 = first.t0 + dur
+    cut = dataclasses.replace(first, t1=t1, p1=q, node1=None, battery1=first.battery0 - dur)
+    hold = dataclasses.replace(cut, kind="hold", t0=t1, t1=t1 + 1.0, p0=q, p1=q, node0=None,
+                               node1=None, battery0=cut.battery1, battery1=cut.battery1 - 1.0)
+    leg = float(d.travel_time(q, fp[y]))
+    on = dataclasses.replace(hold, kind="fly", t0=hold.t1, t1=hold.t1 + leg, node1=y,
+                             p1=fp[y], battery0=hold.battery1, battery1=hold.battery1 - leg)
+    segs = [list(s) for s in h.segments]
+    segs[k] = [cut, hold, on]
+    return dataclasses.replace(h, segments=segs, failed={**h.failed, k: on.t1})
+
+
+def test_a_hold_then_a_re_planned_node_is_timed_from_rest(vehicle) -> None:  # type: ignore[no-untyped-def]
+    """Stopped on its way to one tree, a re-plan may send the vehicle to another: the stop
+    is checked against the time a flight from rest to it takes, not against the new leg."""
+    h = simulate(vehicle)
+    d = vehicle.mission.drones[0]
+    first = h.segments[0][0]
+    fp = np.asarray(vehicle.mission.flight_points, dtype=np.float64)
+    q = first.p0 + 0.9 * (fp[int(first.node1)] - first.p0)
+    least = float(d.travel_time(first.p0, q))
+
+    def errors(dur: float) -> list[str]:
+        rep = check_history(_held_then_sent_elsewhere(h, 0, 0.9, dur), tol=1e-3)
+        return [v for v in rep.violations if "drone 0 segment 0" in v]
+
+    assert errors(least + 0.5) == []  # braked there on its way: fine, whatever comes next
+    assert errors(0.5 * least)  # there in half the time a flight from rest takes

@@ -293,14 +293,11 @@ def _check_leg(h: History, k: int, i: int, fp: np.ndarray, tol: float, out: list
     straight = float(d.travel_time(s.p0, s.p1))
     after = segs[i + 2] if nxt is not None and nxt.kind == "hold" and i + 2 < len(segs) else None
     if after is not None and after.kind == "fly" and after.node1 is not None and not after.rtl:
-        # stopped for a hold: it braked on its leg, so it is no further from either end
-        # than the whole leg takes (its deceleration adds to the distance its time gives)
-        whole = float(mission.leg_time(k, s.node0, after.node1)) if s.node0 is not None \
-            else float(d.travel_time(s.p0, fp[after.node1]))
-        back = float(d.travel_time(s.p1, fp[after.node1]))
-        if straight > whole + tol * max(1.0, whole) or back > whole + tol * max(1.0, whole):
-            out.append(f"{where}: stopped at {_pt(s.p1)}, off its leg from node {s.node0} to "
-                       f"{after.node1}")
+        # stopped for a hold, from rest to rest: no sooner than the straight flight between
+        # (a re-plan may send it on to another node than the one it was flying to)
+        if straight > dur + tol * max(1.0, dur):
+            out.append(f"{where}: stopped at {_pt(s.p1)} after {dur:.3f} s, where a flight "
+                       f"from rest takes {straight:.3f} s")
         return
     if nxt is not None and nxt.kind == "hold":
         return  # stopped, then sent home from there: the RTL is timed from that point
