@@ -116,3 +116,71 @@ def test_a_hold_then_a_re_planned_node_is_timed_from_rest(vehicle) -> None:  # t
 
     assert errors(least + 0.5) == []  # braked there on its way: fine, whatever comes next
     assert errors(0.5 * least)  # there in half the time a flight from rest takes
+
+
+@pytest.fixture(scope="module")
+def shaped():  # type: ignore[no-untyped-def]
+    return plan_for(field(n=8, heights=True, motion="vehicle"))
+
+
+def _stopped_in_the_climb(h, k: int, legs: list[float]):  # type: ignore[no-untyped-def]
+    """Drone k's history up to its first leg between two trees, stopped in that leg's climb
+    above the tree it left, held 1 s; then from rest ``legs[0]`` seconds on to the next tree
+    or, with two figures, ``legs[0]`` seconds 1 m higher up (stopped again, held 1 s), then
+    ``legs[1]`` seconds on to the tree; it failed there. Also the two rest points."""
+    segs = list(h.segments[k])
+    i = next(j for j, s in enumerate(segs) if s.kind == "fly" and s.node0 and s.node1)
+    s = segs[i]
+    a, b = int(s.node0), int(s.node1)
+    shape = h.plan.mission.legs.path(a, b)
+    assert len(shape) == 4 and shape[1][2] - shape[0][2] > 1.5  # a climb, level, descent
+    d = h.plan.mission.drones[k]
+    rests = [shape[0] + np.array([0.0, 0.0, 0.5])]
+    if len(legs) == 2:
+        rests.append(rests[0] + np.array([0.0, 0.0, 1.0]))
+    t, bat = s.t0, s.battery0
+    p, node0, out = shape[0], a, segs[:i]
+    for q, leg in zip(rests, [float(d.travel_time(shape[0], rests[0])) + 0.3, *legs[:-1]],
+                      strict=True):
+        out.append(dataclasses.replace(s, t0=t, t1=t + leg, p0=p, p1=q, node0=node0,
+                                       node1=None, battery0=bat, battery1=bat - leg))
+        t, bat = t + leg, bat - leg
+        out.append(dataclasses.replace(s, kind="hold", t0=t, t1=t + 1.0, p0=q, p1=q,
+                                       node0=None, node1=None, battery0=bat,
+                                       battery1=bat - 1.0))
+        t, bat, p, node0 = t + 1.0, bat - 1.0, q, None
+    out.append(dataclasses.replace(s, t0=t, t1=t + legs[-1], p0=p, node0=None, battery0=bat,
+                                   battery1=bat - legs[-1]))
+    segments = [list(x) for x in h.segments]
+    segments[k] = out
+    return dataclasses.replace(h, segments=segments, failed={**h.failed, k: t + legs[-1]}), rests
+
+
+def test_a_leg_from_a_hold_flies_the_rest_of_its_legs_shape(shaped) -> None:  # type: ignore[no-untyped-def]
+    """Stopped in the climb above the tree it left (scenario 139 of the hold-mode campaign),
+    a vehicle resumed from rest flies the rest of its leg: up to the transit altitude, the
+    level part, the descent, each in its ``travel_time``. The straight line from the hold
+    point to the tree is quicker than any such flight, so a leg that took it is an error;
+    and a second stop is no nearer a flight from rest than the straight line allows."""
+    h = simulate(shaped)
+    assert check_history(h).violations == []
+    d = shaped.mission.drones[0]
+    _, (rest,) = _stopped_in_the_climb(h, 0, [0.0])
+    seg = next(s for s in h.segments[0] if s.kind == "fly" and s.node0 and s.node1)
+    shape = shaped.mission.legs.path(int(seg.node0), int(seg.node1))
+    way = [rest, *shape[1:]]
+    along = sum(float(d.travel_time(way[q - 1], way[q])) for q in range(1, len(way)))
+    straight = float(d.travel_time(rest, shape[-1]))
+    assert along > straight + 0.5
+
+    def errors(legs: list[float]) -> list[str]:
+        rep = check_history(_stopped_in_the_climb(h, 0, legs)[0], tol=1e-3)
+        return [v for v in rep.violations if "drone 0 segment" in v]
+
+    assert errors([along]) == []
+    assert any("the leg takes" in v for v in errors([straight]))  # through the crown's air
+    up = float(d.travel_time(rest, rest + np.array([0.0, 0.0, 1.0])))
+    way = [rest + np.array([0.0, 0.0, 1.0]), *shape[1:]]
+    on = sum(float(d.travel_time(way[q - 1], way[q])) for q in range(1, len(way)))
+    assert errors([up + 0.1, on]) == []
+    assert any("flight from rest takes" in v for v in errors([0.5 * up, on]))

@@ -287,6 +287,9 @@ def test_a_battery_reported_low_while_holding_sends_home_not_resumes(plan: Plan)
     assert outcome[False] == (False, True, {0}, ["drone 1 low battery"])
 
 
+STEP = 0.05  # s: the hand-driven emulator's time step
+
+
 class _Quiet:
     """A link that sends nowhere (the emulated vehicle is driven by hand)."""
 
@@ -294,12 +297,13 @@ class _Quiet:
         return lambda *args: None
 
 
-def test_a_leg_resumed_from_a_stop_takes_the_checkers_time_to_its_node(plan: Plan) -> None:
-    """Stopped (BRAKE) on each leg to a tree, then resumed (AUTO): the emulator flies the
-    rest of the leg, from rest where it holds (the point it reports), in the time the
-    history checker gives a leg from a hold, ``travel_time`` from that point to the tree's
-    node, not to the node's mission item (1e-7 degrees: up to 7 mm off it, a millisecond at
-    5 m/s, which with the reports' millisecond stamps broke the checker's 1 ms on short legs)."""
+def _stop_and_go(plan: Plan, frac: float) -> list[tuple[float, float, float, float, float]]:
+    """Drone 1 on the emulator by hand: on each leg to a tree, stopped (BRAKE) ``frac`` of
+    the leg's time into it, held 5 s, resumed (AUTO), stopped again 0.2 s later, held,
+    resumed. Per leg: (seconds from the second stop's rest to the tree, that leg's shape
+    (``Mission.legs``) flown from there, each part in its ``travel_time``, the straight
+    flight from there; seconds from the first resume to the second rest, the straight
+    flight between the two rest points). Times good to the items' float32 altitudes."""
     from types import SimpleNamespace
 
     from sprayplan.export.items import ExportOptions
@@ -323,32 +327,71 @@ def test_a_leg_resumed_from_a_stop_takes_the_checkers_time_to_its_node(plan: Pla
     v.set_mode(0.0, AUTO)
     t, legs = 0.0, []
     braked: set[int] = set()
-    while t < 400.0 and not v.landed and len(legs) < len(targets):
-        t += 0.01
-        v._advance_to(t)
-        lg = v.leg
-        if lg is None or lg.seqs[-1] not in up.arrive or lg.seqs[-1] in braked:
-            continue
-        seq = int(lg.seqs[-1])
-        if t < lg.t[0] + 0.6 * (lg.t[-1] - lg.t[0]):
-            continue
-        braked.add(seq)
+
+    def rest_after(t: float) -> tuple[float, np.ndarray]:
         v.set_mode(t, BRAKE)
-        t += 5.0
-        v._advance_to(t)
-        assert v.leg is None and v.braking is None  # at rest
-        lat, lon, alt = v.geo.to_geodetic(v.pos)  # its report, as the ground station reads it
+        while v.braking is not None:
+            t += STEP
+            v._advance_to(t)
+        assert v.leg is None  # at rest, where it reports itself
+        lat, lon, alt = v.geo.to_geodetic(v.pos)
         rest = np.asarray(v.geo.to_enu(round(float(lat * 1e7)) / 1e7,
                                        round(float(lon * 1e7)) / 1e7,
                                        round(float(alt * 1000)) / 1000.0), dtype=np.float64)
         assert np.array_equal(rest, v.pos)  # it holds the very point it reports
+        t += 5.0
+        v._advance_to(t)
         v.set_mode(t, AUTO)
-        t0 = t
-        while seq not in reached:
-            t += 0.01
-            v._advance_to(t)
+        return t, rest
+
+    while t < 600.0 and not v.landed and len(legs) < len(targets) - 1:
+        t += STEP
+        v._advance_to(t)
+        lg = v.leg
+        if lg is None or lg.seqs[-1] not in up.arrive or lg.seqs[-1] in braked \
+                or lg.seqs[-1] == up.arrive[0]:  # (the take-off leg is never stopped)
+            continue
+        if t < lg.t[0] + frac * (lg.t[-1] - lg.t[0]):
+            continue
+        seq = int(lg.seqs[-1])
         x = up.targets[up.arrive.index(seq)]
-        legs.append((reached[seq] - t0, float(DRONE.travel_time(rest, fp[x + 1]))))
-    assert len(legs) == len(targets), legs
-    for got, want in legs:
-        assert got == pytest.approx(want, abs=1e-9), legs
+        a = up.targets[up.arrive.index(seq) - 1] + 1
+        braked.add(seq)
+        t, first = rest_after(t)
+        t0 = t
+        t += 0.2
+        v._advance_to(t)
+        t, second = rest_after(t)
+        stopped = t - 5.0 - t0
+        r = len(v.leg.p) - 1  # type: ignore[union-attr]
+        way = [second, *m.legs.path(a, x + 1)[-r:]]  # type: ignore[union-attr]
+        way[-1] = fp[x + 1]
+        want = sum(float(DRONE.travel_time(way[q - 1], way[q])) for q in range(1, len(way)))
+        t1 = t
+        while seq not in reached:
+            t += STEP
+            v._advance_to(t)
+        # the ground station's estimate of that flight (its battery and re-plan decisions)
+        assert holdup.rest_leg_time(m, 0, a, second, x + 1) == pytest.approx(want, abs=1e-6)
+        legs.append((reached[seq] - t1, want, float(DRONE.travel_time(second, fp[x + 1])),
+                     stopped, float(DRONE.travel_time(first, second))))
+    assert len(legs) == len(targets) - 1, legs
+    return legs
+
+
+def test_a_leg_resumed_from_a_stop_flies_the_rest_of_its_shape(plan: Plan) -> None:
+    """Stopped (BRAKE) on a leg to a tree, then resumed (AUTO), the emulator flies the
+    corners left of that leg (the climb above the tree just left, the level part, the
+    descent) from rest where it holds (the point it reports), each in its ``travel_time``:
+    the time the history checker gives a leg from a hold, to the tree's node (its mission
+    item is 1e-7 degrees, up to 7 mm, off it: a millisecond at 5 m/s, the checker's whole
+    tolerance on a short leg). It once flew them in the straight line's time from the hold
+    point, so a second stop soon after the resume (hold-mode campaign scenario 139) found it
+    further from its first rest than any flight from rest gets in that time."""
+    climbs = 0
+    for frac in (0.1, 0.6):  # in the climb above the tree left; on the level part
+        for got, want, line, stopped, between in _stop_and_go(plan, frac):
+            assert got == pytest.approx(want, abs=1e-4)
+            assert between <= stopped + 1e-9
+            climbs += want > line + 0.5
+    assert climbs  # a stop where the straight line would be much quicker

@@ -69,7 +69,7 @@ from ._mav import ML
 from .clock import ScaledClock
 from .emulator import COPTER_MODES
 from .feed import LiveFeed
-from .holdup import hold_allowance, leg_index, replan_hold, taking_off
+from .holdup import from_here, hold_allowance, leg_index, replan_hold, taking_off
 from .link import Link, LinkError, upload_verified_all
 from .sorties import Upload, base_sortie
 from .starts import kept_start, planned_trees
@@ -465,7 +465,7 @@ class MissionControl:
         nodes = [x + 1 for x in rest] + [0]
         a = st.node
         if a is None:
-            first = float(self.mission.drones[st.k].travel_time(st.point, self.fp[nodes[0]]))
+            first = from_here(self, st, nodes[0])  # from rest: the rest of its leg
             need = first - (t - st.leg_t0)
             legs = self.mission.route_leg_times(st.k, nodes)  # as flown: real turns
         else:
@@ -733,8 +733,8 @@ class MissionControl:
         x = up.targets[i]
         if node == (up.targets[i - 1] + 1 if i else 0):
             return float(self._legs(st.k, up.targets)[i])
-        if node is None:
-            return float(self.mission.drones[st.k].travel_time(st.point, self.fp[x + 1]))
+        if node is None:  # from rest where it holds: the rest of its leg
+            return from_here(self, st, x + 1)
         return float(self.mission.route_leg_times(st.k, [node, x + 1], self._heading(st))[0])
 
     def _legs(self, k: int, targets: Sequence[int]) -> np.ndarray:

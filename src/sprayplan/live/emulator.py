@@ -14,8 +14,9 @@ a waypoint is followed by one at the same place, or the base at the end). A leg 
 of the mission's nodes takes the motion model's leg time (``Mission.leg_time``, which under
 the vehicle model is the flight controller's stop-to-stop profile with take-off and end
 phases) with the real turn from the heading it flew last (``Mission.turn_extra``); a leg
-started from a point in the air (after LOITER) takes ``Drone.travel_time``,
-as the simulator's legs from a point do; an RTL from a point in the air takes the
+started from rest at a point in the air (after LOITER or BRAKE) flies the corners left of
+its leg, each in its ``Drone.travel_time`` (a straight leg: as the simulator's legs from a
+point); an RTL from a point in the air takes the
 motion model's RTL time from there (``fleet_view.rtl_time``). The time is spread along the leg's corners in
 proportion to their length, and every corner is reported reached. A waypoint hold lasts the
 whole seconds ArduCopter keeps (``motion.flown_hold``). Battery: seconds of endurance,
@@ -376,9 +377,9 @@ class EmulatedVehicle:
         if a is not None and b is not None:  # with the real turn from the heading flown last
             extra, self.course = self.mission.turn_extra(self.k, [a, b], self.course)
             dur = float(self.mission.leg_time(self.k, a, b)) + float(extra[0])
-        else:  # from a point in the air; to a node: to its point (its item is 1e-7 degrees
-            # off it, up to 7 mm: a millisecond, the checker's whole tolerance on a short leg)
-            dur = float(self.d.travel_time(corners[0], corners[-1] if b is None else self.fp[b]))
+        else:  # from rest at a point in the air: along the corners left, each at the
+            # cruise and vertical speeds (never sooner than the straight line to its end)
+            dur = self._from_point_time(corners, b)
             dx, dy = (corners[-1] - corners[0])[:2]
             if math.hypot(dx, dy) > AIR_POINT_EPS:  # as the history checker reads it
                 self.course = math.degrees(math.atan2(dx, dy))
@@ -395,6 +396,25 @@ class EmulatedVehicle:
         self.cur = next((q for q in seqs if q is not None), s)
         self._event(t)
         self._send("mission_current_send", self.cur)
+
+    def _from_point_time(self, corners: list[np.ndarray], b: int | None) -> float:
+        """Seconds of a leg from rest at ``corners[0]`` through its other corners: the sum
+        of ``Drone.travel_time`` over them. A corner within ``NODE_TOL`` of a node's
+        vertical (the climb above the tree just left, the descent to the next) is taken on
+        it, and the last, a node's item, at the node's point: items hold 1e-7 degrees, up
+        to 7 mm off, a millisecond each at 5 m/s, the checker's whole tolerance on a short
+        leg."""
+        pts = [corners[0]]
+        for i, c in enumerate(corners[1:], start=1):
+            if i == len(corners) - 1 and b is not None:
+                pts.append(self.fp[b])
+                continue
+            gap = np.hypot(*(self.fp[:, :2] - c[:2]).T)
+            j = int(np.argmin(gap))
+            pts.append(np.array([self.fp[j, 0], self.fp[j, 1], c[2]]) if gap[j] < NODE_TOL
+                       else c)
+        return float(sum(float(self.d.travel_time(pts[i - 1], pts[i]))
+                         for i in range(1, len(pts))))
 
     def _reached(self, t: float, seq: int) -> None:
         self._event(t)

@@ -27,7 +27,9 @@ from typing import TYPE_CHECKING
 import numpy as np
 
 from ..errors import InfeasibleError
+from ..mission import Mission
 from ..sim import fleet_view as fv
+from ..sim.check import AIR_POINT_EPS
 from ..sim.engine import ReplanRecord
 from ..sim.replan import Start, replan
 from ._mav import ML
@@ -56,6 +58,39 @@ def leg_index(st: _Drone) -> int | None:
         x = st.hold[0] if st.hold is not None else st.arrived[0]  # type: ignore[index]
         i = up.targets.index(x) + 1
     return i if i < len(up.targets) else None
+
+
+def rest_leg_time(mission: Mission, k: int, a: int | None, p: np.ndarray, b: int) -> float:
+    """Seconds drone k takes from rest at ``p``, a point in the air on its leg from node
+    ``a`` to node ``b``, on to ``b``: the flight controller flies the corners left of that
+    leg (``Mission.legs``: the climb above ``a``, the level part, the descent to ``b``), each
+    in its ``travel_time``; off that shape (or ``a`` None), the straight flight from ``p``."""
+    d = mission.drones[k]
+    fp = np.asarray(mission.flight_points, dtype=np.float64)
+    shapes = mission.legs
+    if a is None or shapes is None or a == b:
+        return float(d.travel_time(p, fp[b]))
+    pts = shapes.path(a, b)
+    on = None
+    for q in range(1, len(pts)):  # the last part of the leg the point is on
+        u, w = pts[q - 1], pts[q] - pts[q - 1]
+        lam = float(np.clip(np.dot(p - u, w) / max(float(np.dot(w, w)), 1e-18), 0.0, 1.0))
+        if np.linalg.norm(u + lam * w - p) <= AIR_POINT_EPS:
+            on = q
+    if on is None:
+        return float(d.travel_time(p, fp[b]))
+    way = [np.asarray(p, dtype=np.float64), *pts[on:-1], fp[b]]
+    return float(sum(float(d.travel_time(way[q - 1], way[q])) for q in range(1, len(way))))
+
+
+def from_here(mc: MissionControl, st: _Drone, b: int) -> float:
+    """Seconds drone st, at rest at its point in the air, takes to node ``b``: along the
+    rest of its leg when ``b`` is the node that leg flies to (``rest_leg_time``)."""
+    up, i = st.upload, st.next_idx
+    a = None
+    if up is not None and i < len(up.targets) and up.targets[i] + 1 == b:
+        a = up.targets[i - 1] + 1 if i else 0
+    return rest_leg_time(mc.mission, st.k, a, st.point, b)
 
 
 def taking_off(st: _Drone) -> bool:
@@ -255,8 +290,7 @@ def still_covered(mc: MissionControl, jobs: list[tuple[_Drone, Upload]], forced:
             continue
         x = up.targets[i]
         t = st.link.vehicle_time()
-        done = t + STOP_S + mc.staleness() + float(
-            mc.mission.drones[st.k].travel_time(st.point, mc.fp[x + 1])) + float(mc.tau[x])
+        done = t + STOP_S + mc.staleness() + from_here(mc, st, x + 1) + float(mc.tau[x])
         short = home_now(mc, st, t, list(up.targets[:i + 1]), done)
         if short is None:
             out.append((st, up))
@@ -299,7 +333,6 @@ def replan_hold(mc: MissionControl, why: str, forced: set[int], wall0: float) ->
     for st in mc.drones:
         if not st.alive or st.phase == "lost":
             continue
-        d = m.drones[st.k]
         planned = planned_trees(mc, st)
         if st.phase == "hold" and st.upload is not None:
             up = st.upload
@@ -315,7 +348,7 @@ def replan_hold(mc: MissionControl, why: str, forced: set[int], wall0: float) ->
                 continue
             x = up.targets[i]
             t_go = t + allow
-            done = t_go + float(d.travel_time(st.point, mc.fp[x + 1])) + float(mc.tau[x])
+            done = t_go + from_here(mc, st, x + 1) + float(mc.tau[x])
             kept = list(up.targets[:i + 1])
             short = home_now(mc, st, t, kept, done)
             if short is not None:  # (a low-battery decision taken late: it flew on since)

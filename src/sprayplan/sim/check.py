@@ -19,8 +19,12 @@ Guarantees checked:
   ended at;
 - a hold (live logs: stopped in the air for a new mission) stays where it is; the leg cut
   by that stop ended no further from either end of its leg than the whole leg takes; the
-  leg after the hold, from rest at that point, takes the straight flight time from there
-  (from a report within ``AIR_POINT_EPS`` of its node, the node itself: at most that);
+  leg after the hold, from rest at that point, flies the rest of its leg's shape
+  (``Mission.legs``: climb, level part, descent) from there, each part in its
+  ``travel_time`` (off that shape: no sooner than the straight flight time; straight legs:
+  the straight flight time; from a report
+  within ``AIR_POINT_EPS`` of its node, the node itself: at most that); cut again, it is
+  no further from rest than the straight flight time allows;
 - an RTL (the vehicle's return from rest at a point in the air, a spray point's or not, in
   live logs) ends at the base and takes the RTL time from that point (``fleet_view.rtl_time``);
 - a leg cut in the air has flown what its duration allows (the paper's straight legs), or
@@ -273,11 +277,17 @@ def _check_leg(h: History, k: int, i: int, fp: np.ndarray, tol: float, out: list
         elif s.leg_from is not None:  # the rest of a leg cut by a re-plan
             got = s.t1 - float(s.started)  # type: ignore[arg-type]
             want = float(mission.route_leg_times(k, [s.leg_from, s.node1], course)[0])
-        else:  # straight from a point in the air
+        else:  # from a point in the air
             got, want = dur, float(d.travel_time(s.p0, fp[s.node1]))
+            rest = i > 0 and segs[i - 1].kind == "hold"  # from rest, where it held
             if not _off_by(s.p0, fp[s.node1], AIR_POINT_EPS) and -tol <= got <= want + tol:
                 want = got  # from a report that close to the node: the node, or on the way
-            rest = i > 0 and segs[i - 1].kind == "hold"  # from rest, where it held
+            elif rest and mission.legs is not None:  # on along its leg's shape from there
+                along = _rest_of_leg(h, k, i, fp)
+                if along is not None:
+                    want = along
+                elif got >= want - tol * max(1.0, want):
+                    want = got  # off its leg's shape: no sooner than the straight line
             if not rest and (mission.heights is not None or mission.motion == "vehicle"):
                 out.append(f"{where} flies straight from a point in the air: with the "
                            "flight-height or vehicle model a cut leg must be finished first")
@@ -302,7 +312,11 @@ def _check_leg(h: History, k: int, i: int, fp: np.ndarray, tol: float, out: list
     if nxt is not None and nxt.kind == "hold":
         return  # stopped, then sent home from there: the RTL is timed from that point
     if i > 0 and segs[i - 1].kind == "hold":
-        return  # a leg from rest after a hold flies its leg's corners: cut, only timed whole
+        # a leg from rest after a hold flies its leg's corners: cut, no sooner than straight
+        if _reported_straight(d, s.p0, s.p1) > dur + tol * max(1.0, dur):
+            out.append(f"{where}: stopped at {_pt(s.p1)} after {dur:.3f} s, where a flight "
+                       f"from rest takes {straight:.3f} s")
+        return
     if mission.heights is None and mission.motion == "paper":
         if not _close(straight, dur, tol):
             out.append(f"{where}: a leg cut in the air after {dur:.3f} s has flown "
@@ -310,6 +324,42 @@ def _check_leg(h: History, k: int, i: int, fp: np.ndarray, tol: float, out: list
     elif _reported_straight(d, s.p0, s.p1) > dur + tol * max(1.0, dur):
         out.append(f"{where}: a leg cut in the air after {dur:.3f} s is {straight:.3f} s "
                    "of straight flight from its start")
+
+
+def _rest_of_leg(h: History, k: int, i: int, fp: np.ndarray) -> float | None:
+    """Seconds of drone k's segment i, a flight from rest where it held to its node, along
+    the rest of the leg it was stopped on: the mission's shape of that leg (climb, level
+    part, descent; ``Mission.legs``) from the corner after the hold point, each part at the
+    drone's ``travel_time``. None when the hold point is not on the shape of the leg from
+    the node it last left (a transit the export raised over a crown)."""
+    mission = h.plan.mission
+    shapes = mission.legs
+    segs = h.segments[k]
+    s = segs[i]
+    j = i - 1  # the hold; before it the cut leg, itself maybe from rest after a hold
+    origin: int | None = None
+    while j >= 1 and segs[j].kind == "hold" and segs[j - 1].kind == "fly" \
+            and segs[j - 1].node1 is None:
+        origin = segs[j - 1].node0
+        if origin is not None:
+            break
+        j -= 2
+    if shapes is None or origin is None or s.node1 is None or origin == s.node1:
+        return None
+    pts = shapes.path(origin, s.node1)
+    p = np.asarray(s.p0, dtype=np.float64)
+    on = None
+    for q in range(1, len(pts)):  # the last part of the shape the point is on
+        a, b = pts[q - 1], pts[q]
+        ab = b - a
+        lam = float(np.clip(np.dot(p - a, ab) / max(float(np.dot(ab, ab)), 1e-18), 0.0, 1.0))
+        if np.linalg.norm(a + lam * ab - p) <= AIR_POINT_EPS:
+            on = q
+    if on is None:
+        return None
+    d = mission.drones[k]
+    way = [p, *pts[on:-1], fp[s.node1]]
+    return float(sum(float(d.travel_time(way[q - 1], way[q])) for q in range(1, len(way))))
 
 
 def _reported_straight(d: Drone, p0: np.ndarray, p1: np.ndarray) -> float:
