@@ -395,3 +395,31 @@ def test_a_leg_resumed_from_a_stop_flies_the_rest_of_its_shape(plan: Plan) -> No
             assert between <= stopped + 1e-9
             climbs += want > line + 0.5
     assert climbs  # a stop where the straight line would be much quicker
+
+
+@pytest.mark.parametrize("upload", ["splice", "hold"])
+def test_a_retried_re_plan_counts_each_stall_once(
+        upload: str, monkeypatch: pytest.MonkeyPatch) -> None:
+    """A re-plan whose first attempt fails is tried again; each attempt's latency is timed
+    from its own start, so a 1 s stall in the first attempt is in the statistics once (it
+    was also counted in the second's, timed from the first's start)."""
+    from types import SimpleNamespace
+
+    from sprayplan.live import control
+    from sprayplan.live.control import MissionControl
+
+    wall = [0.0]
+    monkeypatch.setattr(control, "time", SimpleNamespace(perf_counter=lambda: wall[0]))
+
+    def attempt(mc: MissionControl, why: str, forced: set[int], wall0: float) -> bool:
+        wall[0] += 1.0  # each attempt takes a second (the first: a stalled upload)
+        mc.latencies.append(wall[0] - wall0)  # as both attempt kinds time themselves
+        return len(mc.latencies) == 2  # the first failed
+
+    monkeypatch.setattr(control, "replan_hold", attempt)
+    monkeypatch.setattr(MissionControl, "_replan_once", attempt)
+    mc = MissionControl.__new__(MissionControl)
+    mc.opt, mc._pending, mc.latencies = FlyOptions(upload=upload), ["drone 2 failed"], []
+    mc.replan("drone 2 failed")
+    assert mc.latencies == [1.0, 1.0] and sum(mc.latencies) == wall[0]
+    assert not mc._replanning and not mc._pending

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+from types import SimpleNamespace
 from typing import Any
 
 import pytest
@@ -101,3 +102,77 @@ def test_the_offset_of_an_armed_vehicle_is_never_re_estimated(link: Any) -> None
     assert got == [pytest.approx(62.0), pytest.approx(63.0)]  # 1 s apart, as sent
     _read(lk, clock, 61.0, _heartbeat(False))
     assert _read(lk, clock, 70.0, _position(70.0)) == [pytest.approx(70.0)]
+
+
+class _Paced(_Clock):
+    """The hand-set clock, recording how far behind the reports it has still to handle
+    each read of a link says the ground station is (``PacedClock.beat``)."""
+
+    def __init__(self) -> None:
+        super().__init__()
+        self.behind: list[float] = []
+
+    def beat(self, side: int = 1, behind: float = 0.0) -> None:
+        self.behind.append(behind)
+
+
+class _Replying(_Conn):
+    """A vehicle that acknowledges after ``polls`` reads, each read 0.1 s after the last."""
+
+    def __init__(self, clock: _Clock, polls: int, reply: _Msg) -> None:
+        super().__init__()
+        self.clock, self.polls, self.reply = clock, polls, reply
+        self.mav = SimpleNamespace(command_long_send=lambda *args: None)
+
+    def recv_match(self, blocking: bool = False, timeout: float | None = None) -> _Msg | None:
+        if blocking:
+            self.clock.t += 0.1
+            self.polls -= 1
+            if self.polls == 0:
+                return self.reply
+        return super().recv_match()
+
+
+class _Reporting(_Conn):
+    """A vehicle whose position reports, one each read, are as fresh as the read."""
+
+    def __init__(self, clock: _Clock) -> None:
+        super().__init__()
+        self.clock, self.sent = clock, 0
+
+    def recv_match(self, blocking: bool = False, timeout: float | None = None) -> _Msg | None:
+        if not self.waiting and self.sent < 1000:
+            self.sent += 1
+            self.waiting.append(_position(self.clock.t))
+            return super().recv_match()
+        return None
+
+
+def test_a_wait_for_a_reply_hands_on_the_other_drones_reports() -> None:
+    """Drone 1 waits 3 s for a command's acknowledgement while drone 2 reports at every
+    read: each of drone 2's reports is handed on (``Link.hand_on``, the control loop's) as
+    it is read, in order, so none queue, and no read says the ground station is behind
+    them (queued, they aged by the whole wait: a paced clock then runs at real speed, the
+    wait's timeout in vehicle seconds with it)."""
+    clock = _Paced()
+    links = []
+    for k in range(2):
+        lk = Link(k, "udpin:127.0.0.1:0", clock)
+        lk.conn.close()
+        links.append(lk)
+    a, b = links
+    a.others, b.others = [b], [a]
+    a.conn = _Replying(clock, 30, _Msg("COMMAND_ACK", command=176, result=0))
+    b.conn = _Reporting(clock)
+    handed: list[float] = []
+
+    def hand_on() -> None:
+        while b.events:
+            handed.append(b.events.popleft()[0])
+
+    b.hand_on = hand_on
+    a.timeout = 10.0
+    assert a.command(176, 1, 17) == 0
+    assert clock.t == pytest.approx(3.0)
+    assert len(handed) >= 30 and handed == sorted(handed) and not b.events
+    assert max(clock.behind) < 0.15, max(clock.behind)

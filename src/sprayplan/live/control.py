@@ -197,6 +197,7 @@ class MissionControl:
             self.drones.append(st)
         for st in self.drones:
             st.link.others = [o.link for o in self.drones if o is not st]
+            st.link.hand_on = (lambda st=st: self._hand_on(st))
         self.sprays: dict[int, Spray] = {}
         self.doubled: list[Spray] = []
         self.aborted: list[tuple[int, int, float]] = []
@@ -207,6 +208,9 @@ class MissionControl:
         self.latencies: list[float] = []  # decision + uploads to every vehicle, wall seconds
         self._pending: list[str] = []
         self._draining = False
+        self._replanning = False
+        self._handing = False
+        self._recheck: set[int] = set()  # battery reports handed on, their check owed
         self._low: dict[int, int] = {}  # drone -> index of the tree to come home after
         self._took: list[float] = []  # vehicle seconds from decision to accepted upload
         self._holds: list[float] = []  # vehicle seconds each hold lasted
@@ -757,6 +761,32 @@ class MissionControl:
             t, msg = st.link.events.popleft()
             self._handle(st, t, msg)
 
+    def _hand_on(self, st: _Drone) -> None:
+        """Handle drone st's reports read while another link waits for a reply (a
+        command's acknowledgement), so that none queue; the battery check they call for is
+        owed (``_recheck``), taken once the wait is over. Not during a re-plan: its
+        exchanges read the links in their own order."""
+        if self._replanning or self._handing or not st.alive or not st.link.events:
+            return
+        self._handing, draining = True, self._draining
+        self._draining = True
+        try:
+            self._drain(st)
+        finally:
+            self._handing, self._draining = False, draining
+        self._recheck.add(st.k)
+
+    def _owed_checks(self) -> None:
+        """The battery checks of the reports handed on during a wait (``_hand_on``)."""
+        while self._recheck:
+            st = self.drones[self._recheck.pop()]
+            if not st.alive or st.phase != "air" or st.pct is None:
+                continue
+            if st.hold is None and st.arrived is None:
+                self._check_battery(st, st.pct_at)
+            else:
+                self._check_battery_spraying(st, st.pct_at)
+
     def _conflict(self, st: _Drone) -> int | None:
         """The index in a flying drone's mission targets of the first tree it has still to
         spray that another drone has sprayed (after a late upload), or None."""
@@ -804,13 +834,16 @@ class MissionControl:
         still be given a new mission before (``_commit``), so the item it is flying never
         changes; its new mission repeats those items exactly and goes on from that tree
         (the re-planner's open start), uploaded and read back while it flies."""
-        wall0 = time.perf_counter()
         self._pending.clear()  # what happens from here on calls for another re-plan
         forced: set[int] = set()
         once = replan_hold if self.opt.upload == "hold" else MissionControl._replan_once
-        for _ in range(3):
-            if once(self, why, forced, wall0):
-                break
+        self._replanning = True  # its exchanges read the links in their own order
+        try:
+            for _ in range(3):  # each attempt timed from its own start: no stall twice
+                if once(self, why, forced, time.perf_counter()):
+                    break
+        finally:
+            self._replanning = False
 
     def _replan_once(self, why: str, forced: set[int], wall0: float) -> bool:
         m = self.mission
@@ -1166,6 +1199,7 @@ class MissionControl:
         start = self.clock.now()
         while True:
             self._pump_all(wait=0.002)
+            self._owed_checks()
             now = self.clock.now()
             self._operator()
             self._check_links(now)

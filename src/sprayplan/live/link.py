@@ -102,7 +102,10 @@ class Link:
                 sock.setsockopt(socket.SOL_SOCKET, socket.SO_RCVBUF, 1 << 22)
             except OSError:
                 pass
-        self.others: list[Link] = []  # links read (queued, not handled) while this one waits
+        self.others: list[Link] = []  # links read while this one waits
+        # called after this link was read while another one waits for a reply (``_wait``):
+        # the control loop takes its reports then, so none queue meanwhile
+        self.hand_on: Callable[[], None] | None = None
         self.sysid: int | None = None
         self.t = Telemetry()
         self.events: deque[tuple[float, Any]] = deque()
@@ -222,7 +225,10 @@ class Link:
         """Pump until a message satisfies ``pred``; ``resend`` repeats the request every
         ``every`` wall seconds (a datagram may be lost). The timeout is in the vehicle's
         time (the clock's), and checked only after every message waiting was read: a
-        loaded ground station does not miss a reply that came in time."""
+        loaded ground station does not miss a reply that came in time. The other links
+        are read meanwhile and their reports handed on (``hand_on``): queued, they would
+        age, and a paced clock runs at real speed while the ground station is that far
+        behind (``PacedClock``'s lead), this timeout with it."""
         deadline = self.clock.now() + self.timeout
         again = time.monotonic() + every
         while True:
@@ -234,6 +240,8 @@ class Link:
                     return msg
             for o in self.others:
                 o.pump()
+                if o.hand_on is not None:
+                    o.hand_on()
             if self.clock.now() > deadline:
                 break
             if resend is not None and time.monotonic() > again:
