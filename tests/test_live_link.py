@@ -176,3 +176,34 @@ def test_a_wait_for_a_reply_hands_on_the_other_drones_reports() -> None:
     assert clock.t == pytest.approx(3.0)
     assert len(handed) >= 30 and handed == sorted(handed) and not b.events
     assert max(clock.behind) < 0.15, max(clock.behind)
+
+
+def test_the_control_loop_takes_reports_handed_on_but_not_during_a_re_plan() -> None:
+    """What the control loop does with a drone's reports handed on during another's wait:
+    it handles them in order, no battery decision meanwhile (a decision would start an
+    exchange of its own inside the wait), the battery check owed taken after the wait on
+    the last report; during a re-plan it leaves them queued (the re-plan reads each link
+    in its own order)."""
+    from collections import deque
+
+    from sprayplan.live.control import MissionControl, _Drone
+
+    mc = MissionControl.__new__(MissionControl)
+    mc._replanning = mc._handing = mc._draining = False
+    mc._recheck = set()
+    handled: list[tuple[int, float, bool]] = []
+    mc._handle = lambda st, t, msg: handled.append((st.k, t, mc._draining))  # type: ignore[method-assign]
+    st = _Drone(1, SimpleNamespace(events=deque([(1.0, "a"), (2.0, "b")])), [])  # type: ignore[arg-type]
+    mc.drones = [_Drone(0, None, []), st]  # type: ignore[arg-type]
+    mc._replanning = True
+    mc._hand_on(st)
+    assert handled == [] and len(st.link.events) == 2
+    mc._replanning = False
+    mc._hand_on(st)
+    assert handled == [(1, 1.0, True), (1, 2.0, True)] and not st.link.events
+    assert not mc._draining and mc._recheck == {1}
+    checks: list[float] = []
+    mc._check_battery = lambda st, t: checks.append(t)  # type: ignore[method-assign]
+    st.phase, st.pct, st.pct_at = "air", 50, 2.0
+    mc._owed_checks()
+    assert checks == [2.0] and not mc._recheck
