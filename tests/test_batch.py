@@ -28,6 +28,7 @@ from sprayplan.errors import InputError  # noqa: E402
 from sprayplan.io import read_plan  # noqa: E402
 from sprayplan.plan import Plan  # noqa: E402
 from sprayplan.validate import check  # noqa: E402
+from sprayplan.warmup import warm_up  # noqa: E402
 
 
 def write_field(path: Path, n: int, seed: int, span: float = 40.0) -> Path:
@@ -37,6 +38,15 @@ def write_field(path: Path, n: int, seed: int, span: float = 40.0) -> Path:
                                          rng.uniform(0, 3, n)))]
     path.write_text("\n".join(rows) + "\n")
     return path
+
+
+@pytest.fixture(scope="module", autouse=True)
+def _compiled() -> None:
+    """Compile the kernels the jobs use here, once, before any worker starts: on a fresh
+    clone each worker would compile them itself (the same work twice at once), and a worker
+    killed while compiling would lose it."""
+    warm_up("greedy")
+    warm_up("memetic", simulator=True, legs=True)
 
 
 @pytest.fixture(scope="module")
