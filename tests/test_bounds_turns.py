@@ -21,6 +21,7 @@ from sprayplan.large.bound_mixed import mixed_bound
 from sprayplan.large.costs import neighbours
 from sprayplan.mission import Mission
 from sprayplan.motion import turns as vehicle_turns
+from sprayplan.solvers import MaxIterations
 from sprayplan.validate import validate
 
 from .test_large import _optimum
@@ -164,7 +165,7 @@ def test_bound_is_below_every_plan_the_solver_gives(seed, n, m, heights):
         mis.check_feasible()
     except Exception:
         return
-    res = solve(mis, method="memetic", time_limit=1.0, seed=seed % 7)
+    res = solve(mis, method="memetic", stop=MaxIterations(30), seed=seed % 7)
     validate(res.plan)
     assert lower_bound(mis) <= res.plan.metrics.makespan * (1 + 1e-9)
 
