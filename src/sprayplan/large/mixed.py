@@ -64,6 +64,7 @@ from .solve import (
     with_legs,
 )
 from .strips import strip_order
+from .type_moves import type_moves
 
 SHARE_ROUNDS = 6  # rounds of part sizes towards equal makespans
 RECUT_EVERY = 200  # iterations between min-max re-cuts of a part (no limits)
@@ -575,6 +576,12 @@ def search(mission: Mission, *, method: str, stop: Stop, seed: int,
         if got2[0] < kept[0] * (1 - 1e-12):
             kept = got2
             history.append((time.perf_counter() - t0, got2[0]))
+        if len(kinds) > 1:  # targets between the types, then each type balanced again
+            moved = type_moves(mission, kinds, costs, kept[1])
+            got2 = balanced_types(mission, kinds, costs, moved[1])
+            if min(got2[0], moved[0]) < kept[0] * (1 - 1e-12):
+                kept = got2 if got2[0] <= moved[0] else moved
+                history.append((time.perf_counter() - t0, kept[0]))
     plan = Plan.from_sorties(mission, kept[1])
     return Result(plan=plan, method=method, seed=seed, runtime=0.0, iterations=iteration,
                   history=history,
