@@ -15,6 +15,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 
@@ -51,14 +52,14 @@ class Terms:
             path[b - 1] - path[a] - self.inner[b - 1] + self.first[a] + self.last[b - 1])
 
 
-def all_terms(mission: Mission, kd: object, sc: SparseCosts,
+def all_terms(mission: Mission, kd: Any, sc: SparseCosts,
               sorties: list[np.ndarray]) -> list[Terms]:
     """Every sortie's terms on type ``kd`` (one leg call and one turn pass for all)."""
     from .mixed import part_turns
 
     tour = np.concatenate(sorties).astype(np.int64)
     legs = np.asarray(sc.legs(tour[:-1], tour[1:])) if len(tour) > 1 else np.zeros(0)
-    xy, delay, home = part_turns(mission, kd, tour)  # type: ignore[arg-type]
+    xy, delay, home = part_turns(mission, kd, tour)
     if delay == 0.0:
         z = np.zeros(len(tour))
         inner = first = last = single = z
@@ -75,7 +76,7 @@ def all_terms(mission: Mission, kd: object, sc: SparseCosts,
     return out
 
 
-def type_moves(mission: Mission, kinds: list, costs: list[SparseCosts],
+def type_moves(mission: Mission, kinds: list[Any], costs: list[SparseCosts],
                per_drone: list[list[list[int]]], max_moves: int = MAX_MOVES
                ) -> tuple[float, list[list[list[int]]]]:
     """(makespan, sorties per drone) after the moves of the module doc (``kinds``: the
@@ -114,7 +115,7 @@ def type_moves(mission: Mission, kinds: list, costs: list[SparseCosts],
                   load[j] + (swap[j] if groups[j] else 0.0) < load[p] * (1 - 1e-12)]
         if not takers:
             break
-        best = (load[p] * (1 - 1e-12), None)
+        best: tuple[float, tuple[int, int, int, int] | None] = (load[p] * (1 - 1e-12), None)
         for i in groups[p]:
             n_i = len(seqs[i])
             cum = np.concatenate([[0.0], np.cumsum(dose[seqs[i]])])
@@ -148,7 +149,7 @@ def type_moves(mission: Mission, kinds: list, costs: list[SparseCosts],
                             span0 = max(new_p0, load[j] + (swap[j] if groups[j] else 0.0)
                                         + whole[t][i])
                             if span0 < best[0]:
-                                best = (span0, (i, j, 2, 0))
+                                best = (float(span0), (i, j, 2, 0))
         if best[1] is None:
             break
         i, j, side, cut = best[1]
