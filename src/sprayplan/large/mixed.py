@@ -48,6 +48,7 @@ from .costs import SparseCosts, pair_costs, sparse_costs
 from .solve import (
     ACCEPT,
     NO_TURNS,
+    RECUT_SHARE,
     RTOL,
     SCHEDULE_EVERY,
     K,
@@ -65,6 +66,7 @@ from .solve import (
 )
 from .strips import strip_order
 from .type_moves import type_moves
+from .windows import Rows, recut_window, rows_of
 
 SHARE_ROUNDS = 6  # rounds of part sizes towards equal makespans
 RECUT_EVERY = 200  # iterations between min-max re-cuts of a part (no limits)
@@ -364,6 +366,18 @@ def _part(sc: SparseCosts, kd: DroneType, ids: np.ndarray, chunks: list[np.ndarr
     return part
 
 
+def part_rows(sc: SparseCosts, part: Part) -> Rows:
+    """The part's ``windows.Rows`` (its targets' nearest neighbours inside it)."""
+    pts = np.asarray(sc.mission.flight_points)
+    xy = pts[1:, :2][part.ids]
+    local = np.full(sc.mission.n, -1, dtype=np.int64)
+    local[part.ids] = np.arange(len(part.ids))
+    nn = local[np.asarray(sc.near)[part.ids, 0]]
+    if (nn < 0).any():
+        nn = _nearest_inside(xy, nn)
+    return rows_of(part, nn, xy, pts[0, :2])
+
+
 def _rebuild(part: Part) -> None:
     s = part.sol
     for r in range(len(s.rwork)):
@@ -514,12 +528,29 @@ def search(mission: Mission, *, method: str, stop: Stop, seed: int,
     weights = np.asarray([max(1, len(p.ids)) for p in parts], dtype=np.float64)
     weights /= weights.sum()
     touched = np.empty(64, dtype=np.int64)
+    rows = [None if single or len(p.ids) < 2 else part_rows(costs[t], p)
+            for t, p in enumerate(parts)]
     iteration, fresh, last_report = 0, False, time.perf_counter()
+    recuts, start_work = 0, sum(values)
     while not stop(history[-1][1]):
         iteration += 1
         t = int(rng.choice(len(parts), p=weights)) if len(parts) > 1 else 0
         p = parts[t]
         n_t = len(p.ids)
+        got_rows = rows[t]
+        if got_rows is not None and rng.random() < RECUT_SHARE:
+            if recut_window(p, got_rows, rng):
+                recuts += 1
+                v = p.sol.objective(p.kind.swap)
+                fresh = fresh or v < values[t] * (1 - 1e-12)
+                values[t] = v
+            if fresh and iteration % SCHEDULE_EVERY == 0:
+                fresh = False
+                got2 = schedule(mission, kinds, costs, parts, single, memo)
+                if got2[0] < kept[0] * (1 - 1e-12):
+                    kept = got2
+                    history.append((time.perf_counter() - t0, got2[0]))
+            continue
         if single and iteration % RECUT_EVERY == 0:
             got = recut(p, costs[t], rng)
             if got is not None:
@@ -587,7 +618,9 @@ def search(mission: Mission, *, method: str, stop: Stop, seed: int,
                   history=history,
                   stats={"phase": "large-field routes" if single else
                          "large-field mixed-fleet sorties",
-                         "types": len(kinds), "sorties": sum(len(s) for s in kept[1])})
+                         "types": len(kinds), "sorties": sum(len(s) for s in kept[1]),
+                         "start_work": start_work, "total_work": sum(values),
+                         "recuts": recuts})
 
 
 def balanced_types(mission: Mission, kinds: list[DroneType], costs: list[SparseCosts],
