@@ -17,11 +17,14 @@ tank and swap time. Leg costs come per motion class from ``costs.sparse_costs`` 
 2. Each part's sorties are improved by the target moves of ``_kernels/cvrp.py``
    evaluated with the type's costs, turns and limits (on the part's own neighbour lists), then,
    until the stop fires, by ruin-and-recreate on a part (drawn by its size), kept when
-   its total does not grow.
+   its total does not grow, and (with limits) windows of its sorties cut anew along its
+   rows (``windows.py``).
 3. With limits, the sorties of every type are assigned to all drones, each sortie timed
    on every type that can fly it (``sorties/schedule_mixed.py``); at the end each type's
    drones are evened out by single-target moves between their sorties
-   (``balanced_types``). Without limits each
+   (``balanced_types``), then targets move between drones of any two types, a cut piece
+   of a sortie of the busiest drone flown as a new sortie within the receiving type's
+   limits (``type_moves.py``), and each type is balanced again. Without limits each
    drone flies one route of its type; every few iterations a part's routes are joined
    and cut again (min-max), which never lengthens the longest.
 """
