@@ -71,6 +71,7 @@ from .strips import strip_order
 from .type_moves import type_moves
 from .windows import Rows, recut_window, rows_of
 
+WAYS = (0, 1, 2)  # a part's orders its split tries (``best_split``)
 SHARE_ROUNDS = 6  # rounds of part sizes towards equal makespans
 RECUT_EVERY = 200  # iterations between min-max re-cuts of a part (no limits)
 SWEEP = 500  # targets per local-search window (no limits)
@@ -268,6 +269,7 @@ def shares(mission: Mission, kinds: list[DroneType], costs: list[SparseCosts],
     speed = np.asarray([mission.drones[kd.rep].speed for kd in kinds])
     want = np.asarray([len(kd.drones) for kd in kinds], dtype=np.float64) * speed
     best: tuple[float, list[np.ndarray]] = (math.inf, [])
+    ways: list[tuple[int, ...]] = [WAYS] * len(kinds)  # after the first round: its winner
     for _ in range(SHARE_ROUNDS):
         edges = np.rint(np.concatenate([[0.0], np.cumsum(want / want.sum())]) * n).astype(int)
         owner = np.zeros(n, dtype=np.int64)
@@ -277,8 +279,10 @@ def shares(mission: Mission, kinds: list[DroneType], costs: list[SparseCosts],
         if bad.any():  # to the first type that can fly it
             owner[bad] = np.argmax(ok[:, tour[bad]], axis=0)
         parts = [tour[owner == t] for t in range(len(kinds))]
-        spans = np.asarray([_span(best_split(costs[t], parts[t], kd, dose, single), kd, single)
-                            for t, kd in enumerate(kinds)])
+        splits = [best_split(costs[t], parts[t], kd, dose, single, ways[t])
+                  for t, kd in enumerate(kinds)]
+        ways = [(way,) for _, way in splits]
+        spans = np.asarray([_span(got, kd, single) for (got, _), kd in zip(splits, kinds)])
         if spans.max() < best[0]:
             best = (float(spans.max()), parts)
         sizes = np.asarray([len(p) for p in parts], dtype=np.float64)
@@ -303,13 +307,20 @@ def start_tours(mission: Mission, sc: SparseCosts, single: bool) -> list[np.ndar
 
 
 def best_split(sc: SparseCosts, ids_in_order: np.ndarray, kd: DroneType,
-               dose_all: np.ndarray, single: bool) -> Split:
-    """``split_part`` of the targets in the given order or, for a type with limits, along
-    their rows (``strips.strip_order``, the first row flown either way), whichever totals
-    less work + swaps."""
-    got = split_part(sc, ids_in_order, kd, dose_all, len(kd.drones) if single else None)
-    if single or (math.isinf(kd.limit) and math.isinf(kd.tank)) or len(ids_in_order) < 2:
-        return got  # routes cut min-max: the given order
+               dose_all: np.ndarray, single: bool, ways: tuple[int, ...] = (0, 1, 2)
+               ) -> tuple[Split, int]:
+    """(split, way): ``split_part`` of the targets in the given order (way 0) or, for a
+    type with limits, along their rows (``strips.strip_order``, the first row flown one
+    way, 1, or the other, 2), whichever of ``ways`` totals less work + swaps."""
+    limited = not (single or (math.isinf(kd.limit) and math.isinf(kd.tank))
+                   or len(ids_in_order) < 2)
+    if not limited or 0 in ways:
+        got, way = split_part(sc, ids_in_order, kd, dose_all,
+                              len(kd.drones) if single else None), 0
+        if not limited:
+            return got, way  # routes cut min-max: the given order
+    else:
+        got, way = Split([], np.zeros(0), kd.limit), -1
     pts = np.asarray(sc.mission.flight_points)
     xy = pts[1:, :2][ids_in_order]
     nearest = np.asarray(sc.near)[ids_in_order, 0]
@@ -319,19 +330,21 @@ def best_split(sc: SparseCosts, ids_in_order: np.ndarray, kd: DroneType,
     nn = np.where(inside, local[np.maximum(nearest, 0)], -1)
     if (nn < 0).any():
         nn = _nearest_inside(xy, nn)
-    for flip in (False, True):
+    for w, flip in ((1, False), (2, True)):
+        if w not in ways:
+            continue
         rows = ids_in_order[strip_order(xy, nn, pts[0, :2], flip)]
         other = split_part(sc, rows, kd, dose_all, None)
-        if _total(other, kd) < _total(got, kd) * (1 - 1e-12):
-            got = other
-    return got
+        if way < 0 or _total(other, kd) < _total(got, kd) * (1 - 1e-12):
+            got, way = other, w
+    return got, way
 
 
 def build_part(sc: SparseCosts, ids_in_order: np.ndarray, kd: DroneType,
                dose_all: np.ndarray, single: bool, rng: np.random.Generator) -> Part:
     """A part's sorties from its best split (``best_split``), improved by the local
     search."""
-    got = best_split(sc, ids_in_order, kd, dose_all, single)
+    got = best_split(sc, ids_in_order, kd, dose_all, single)[0]
     return _part(sc, kd, ids_in_order, got.sorties, got.limit, single, rng)
 
 
