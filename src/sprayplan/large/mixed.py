@@ -539,7 +539,20 @@ def search(mission: Mission, *, method: str, stop: Stop, seed: int,
              for t, kd in enumerate(kinds)]
     memo: dict[Any, float] = {}
     kept = schedule(mission, kinds, costs, parts, single, memo)
-    history = [(time.perf_counter() - t0, kept[0])]
+    done = finished(mission, kinds, costs, kept, single)  # the best plan, as returned
+    history = [(time.perf_counter() - t0, done[0])]
+
+    def offer(got: tuple[float, list[list[list[int]]]], now: float) -> None:
+        """A schedule of the parts: kept when shorter, and its finished plan when that
+        is shorter than the best."""
+        nonlocal kept, done
+        if got[0] < kept[0] * (1 - 1e-12):
+            kept = got
+            fin = finished(mission, kinds, costs, got, single)
+            if fin[0] < done[0] * (1 - 1e-12):
+                done = fin
+                history.append((now - t0, fin[0]))
+
     values = [p.sol.objective(p.kind.swap) for p in parts]
     weights = np.asarray([max(1, len(p.ids)) for p in parts], dtype=np.float64)
     weights /= weights.sum()
@@ -562,10 +575,8 @@ def search(mission: Mission, *, method: str, stop: Stop, seed: int,
                 values[t] = v
             if fresh and iteration % SCHEDULE_EVERY == 0:
                 fresh = False
-                got2 = schedule(mission, kinds, costs, parts, single, memo)
-                if got2[0] < kept[0] * (1 - 1e-12):
-                    kept = got2
-                    history.append((time.perf_counter() - t0, got2[0]))
+                offer(schedule(mission, kinds, costs, parts, single, memo),
+                      time.perf_counter())
             continue
         if single and iteration % RECUT_EVERY == 0:
             got = recut(p, costs[t], rng)
@@ -607,36 +618,39 @@ def search(mission: Mission, *, method: str, stop: Stop, seed: int,
             fresh = False
             got2 = schedule(mission, kinds, costs, parts, single, memo)
             now = time.perf_counter()
-            if got2[0] < kept[0] * (1 - 1e-12):
-                kept = got2
-                history.append((now - t0, got2[0]))
+            offer(got2, now)
             if progress is not None and now - last_report >= 0.5:
                 last_report = now
                 progress(ProgressEvent(method, iteration, now - t0, history[-1][1],
                                        stop.fraction()))
-    got2 = schedule(mission, kinds, costs, parts, single, memo)
-    if got2[0] < kept[0] * (1 - 1e-12):
-        kept = got2
-        history.append((time.perf_counter() - t0, got2[0]))
-    if not single:
-        got2 = balanced_types(mission, kinds, costs, kept[1])
-        if got2[0] < kept[0] * (1 - 1e-12):
-            kept = got2
-            history.append((time.perf_counter() - t0, got2[0]))
-        if len(kinds) > 1:  # targets between the types, then each type balanced again
-            moved = type_moves(mission, kinds, costs, kept[1])
-            got2 = balanced_types(mission, kinds, costs, moved[1])
-            if min(got2[0], moved[0]) < kept[0] * (1 - 1e-12):
-                kept = got2 if got2[0] <= moved[0] else moved
-                history.append((time.perf_counter() - t0, kept[0]))
-    plan = Plan.from_sorties(mission, kept[1])
+    offer(schedule(mission, kinds, costs, parts, single, memo), time.perf_counter())
+    plan = Plan.from_sorties(mission, done[1])
     return Result(plan=plan, method=method, seed=seed, runtime=0.0, iterations=iteration,
                   history=history,
                   stats={"phase": "large-field routes" if single else
                          "large-field mixed-fleet sorties",
-                         "types": len(kinds), "sorties": sum(len(s) for s in kept[1]),
+                         "types": len(kinds), "sorties": sum(len(s) for s in done[1]),
                          "start_work": start_work, "total_work": sum(values),
                          "recuts": recuts})
+
+
+def finished(mission: Mission, kinds: list[DroneType], costs: list[SparseCosts],
+             got: tuple[float, list[list[list[int]]]], single: bool
+             ) -> tuple[float, list[list[list[int]]]]:
+    """A schedule (makespan, sorties per drone) as returned: with limits, each type's
+    drones balanced (``balanced_types``), then targets moved between the types
+    (``type_moves``) and each type balanced again, the shortest of these kept."""
+    if single:
+        return got
+    out = got
+    cands = [balanced_types(mission, kinds, costs, got[1])]
+    if len(kinds) > 1:  # targets between the types, then each type balanced again
+        moved = type_moves(mission, kinds, costs, min(got, cands[0], key=lambda c: c[0])[1])
+        cands += [moved, balanced_types(mission, kinds, costs, moved[1])]
+    for c in cands:
+        if c[0] < out[0] * (1 - 1e-12):
+            out = c
+    return out
 
 
 def balanced_types(mission: Mission, kinds: list[DroneType], costs: list[SparseCosts],
