@@ -119,8 +119,8 @@ def decompose(plan):  # type: ignore[no-untyped-def]
     In the bound's terms (large/bound.py: its ``scale``, ``ends_scale``, ``kappa``), a
     sortie's flight is its radial part far x kappa (far: its farthest tree from the base,
     horizontally), the take-off and landing legs beyond h / (their speed x ends_scale),
-    the legs between trees beyond h / (v1 x scale), and the detour: the rest of its
-    horizontal part. Legs are timed as flown (``Mission.route_leg_times``: the real turn
+    the legs between trees beyond |dr| / (v1 x scale) (dr: how far the leg moves away from
+    or towards the base), and the detour: the rest of its radial travel (beyond 2 far). Legs are timed as flown (``Mission.route_leg_times``: the real turn
     at each stop, as the makespan is). Idle is m x makespan less the work and swaps."""
     from sprayplan.large.bound import sortie_bound, speeds
 
@@ -142,7 +142,8 @@ def decompose(plan):  # type: ignore[no-untyped-def]
             legs = np.asarray(mission.route_leg_times(0, nodes))  # with its real turns
             flat = np.hypot(*(pts[nodes[1:], :2] - pts[nodes[:-1], :2]).T)
             ends = legs[0] - flat[0] / (v1 * es) + legs[-1] - flat[-1] / (v2 * es)
-            between = float((legs[1:-1] - flat[1:-1] / (v1 * sc)).sum())
+            dr = np.abs(np.diff(h0[s]))  # the legs between trees' radial travel
+            between = float((legs[1:-1] - dr / (v1 * sc)).sum())
             radial = float(h0[s].max()) * kappa
             got["hold"] += float(hold[s].sum())
             got["ends"] += ends

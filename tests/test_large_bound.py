@@ -133,3 +133,73 @@ def test_held_is_the_best_split_of_the_budget(a, b):
         if sum(x) <= b + 1e-9:
             high = max(high, int(np.floor(arr + np.asarray(x) + 1e-9).sum()))
     assert low <= got <= high
+
+
+def row_field(n: int, seed: int, m: int, motion: str, *, spread: float, gap: float) -> Mission:
+    """Trees on rows across the way out from the base (an orchard block's middle), the
+    battery a few of them: a sortie along a row flies little farther from the base."""
+    rng = np.random.default_rng(seed)
+    per = 3
+    i = np.arange(n)
+    pts = np.column_stack([((i % per) - (per - 1) / 2) * gap + rng.normal(0, 0.05, n),
+                           spread + (i // per) * 4.5 + rng.normal(0, 0.05, n),
+                           rng.uniform(2.5, 3.5, n)])
+    hold = float(rng.uniform(2.0, 6.0))
+    trip = (60.0 if motion == "vehicle" else 0.0) + 2 * spread / 5.0
+    d = Drone(speed=5.0, endurance=trip + (hold + 4.0) * float(rng.uniform(1.5, 3.5)),
+              tank=None, swap_time=float(rng.uniform(0, 10)), motion=motion)
+    return Mission.build([0, 0, 0], pts, drones=[d] * m, spray_time=np.full(n, hold),
+                         dose=np.full(n, 0.1))
+
+
+def _horizontal(mis: Mission):  # type: ignore[no-untyped-def]
+    """``radial_lengths`` replaced by the legs' whole horizontal lengths (the old bound)."""
+    pts = np.asarray(mis.flight_points)[:, :2]
+    return lambda h0, near: np.hypot(*np.moveaxis(pts[near + 1] - pts[1:, None], -1, 0))
+
+
+@settings(max_examples=60, deadline=None)
+@given(seed=st.integers(0, 10**6), n=st.integers(2, 30), k=st.integers(1, 8))
+def test_radial_travel_is_at_most_the_leg_and_adds_up_to_twice_far(seed, n, k):
+    """The two facts the radial excess rests on: a leg moves at most its horizontal length
+    away from or towards the base, and a closed sortie's radial travel (base to base, in
+    any order) is at least twice its farthest target's distance."""
+    rng = np.random.default_rng(seed)
+    pts = rng.normal(0, 30, (n + 1, 2))
+    h0 = np.hypot(*(pts[1:] - pts[0]).T)
+    near = np.stack([rng.choice(np.delete(np.arange(n), i), min(k, max(n - 1, 1)))
+                     if n > 1 else np.zeros(1, dtype=np.int64) for i in range(n)])
+    got = bound_mod.radial_lengths(h0, near)
+    flat = np.hypot(*np.moveaxis(pts[near + 1] - pts[1:, None], -1, 0))
+    assert (got <= flat + 1e-9).all()
+    order = rng.permutation(n)
+    r = np.r_[0.0, h0[order], 0.0]
+    assert np.abs(np.diff(r)).sum() >= 2 * h0.max() * (1 - 1e-12)
+
+
+@pytest.mark.parametrize("motion", ["paper", "vehicle"])
+def test_radial_excess_raises_the_bound_on_rows_and_stays_below_the_optimum(motion,
+                                                                              monkeypatch):
+    """Rows across the way out: charging the legs between trees beyond their radial travel
+    (not their length) raises the bound on some fields, never above the brute-force
+    optimum (vehicle: real turns)."""
+    raised = 0
+    for seed in range(8):
+        mis = row_field(5, 300 + seed, 1 + seed % 2, motion,
+                        spread=float(10 + 6 * seed), gap=2.0)
+        try:
+            mis.check_feasible()
+        except Exception:
+            continue
+        opt = _optimum(mis, true_sortie_times(mis)) if motion == "vehicle" else _optimum(mis)
+        if not math.isfinite(opt):
+            continue
+        for k in (2, 4):
+            got = bound_mod._sortie_bound(mis, k)["makespan"]
+            assert 0 < got <= opt * (1 + 1e-9), (seed, k, got, opt)
+            with monkeypatch.context() as mp:
+                mp.setattr(bound_mod, "radial_lengths", _horizontal(mis))
+                old = bound_mod._sortie_bound(mis, k)["makespan"]
+            assert old <= got * (1 + 1e-12)
+            raised += got > old * (1 + 1e-9)
+    assert raised > 0

@@ -1,11 +1,15 @@
 """A lower bound on the makespan of tank- and battery-limited sorties, in O(n k) memory.
 
 Horizontally a drone flies at most v1 (its mission speed) on every leg but the return to
-the base, and at most v2 >= v1 on that (RTL_SPEED under the vehicle model). A leg of
-horizontal length h then takes h / v + its *excess* x >= 0 (for the vehicle model, the
-stops' S-curves and delays). A sortie R flies a take-off leg, |R| - 1 legs between its
-targets and a return leg; their horizontal lengths close a polygon through the base and
-R's farthest target (horizontally ``far``), so its flight time is at least
+the base, and at most v2 >= v1 on that (RTL_SPEED under the vehicle model). With r a
+point's horizontal distance from the base, a leg moving |dr| away from or towards the base
+(at most its horizontal length h) takes |dr| / v + its *excess* x >= 0 (for the vehicle
+model, the stops' S-curves and delays; a leg along a row across the way out has little
+dr, so its excess is almost its whole time). A sortie R flies a take-off leg, |R| - 1
+legs between its targets and a return leg; r goes from 0 to R's farthest target
+(horizontally ``far``) and back to 0, so the legs move at least ``far`` away from the
+base (the take-off and legs between, at most v1) and ``far`` back (at most v2), and its
+flight time is at least
 
     far (1 / v1 + 1 / v2) + x_first + x_land + (excess of the legs between targets)
 
@@ -133,6 +137,13 @@ def far_floors(mission: Mission, drone: int, radii: np.ndarray, v1: np.ndarray,
     time_floor[far] = np.inf
     excess[far] = np.inf
     return time_floor, excess
+
+
+def radial_lengths(h0: np.ndarray, near: np.ndarray) -> np.ndarray:
+    """(n, k): how far each neighbour-list leg i -> near[i, q] moves away from or towards
+    the base, |h0[near] - h0[i]| (``h0``: horizontal distances from the base), at most the
+    leg's horizontal length (the triangle inequality)."""
+    return np.abs(h0[near] - h0[:, None])
 
 
 def speeds(mission: Mission, drone: int) -> tuple[float, float]:
@@ -345,20 +356,17 @@ def _sortie_bound(mission: Mission, k: int) -> dict[str, float]:
     n, m = mission.n, mission.m
     pts = np.asarray(mission.flight_points)
     near, radius, fwd, back = neighbour_times(mission, 0, k)
-    kk = near.shape[1]
     v1, v2 = speeds(mission, 0)
-    rows = np.repeat(np.arange(1, n + 1), kk)
-    cols = near.ravel() + 1
     save, save_home = mission.turn_saving(0)  # a known turn may beat the matrices' 90°
     leg90 = np.minimum(fwd, back)
     leg = leg90 - save
     turns = turn_table(mission, 0, near)
-    flat = np.hypot(*(pts[cols, :2] - pts[rows, :2]).T).reshape(n, kk)
     tgt = np.arange(1, n + 1)
     zero = np.zeros(n, dtype=np.int64)
     up = mission.leg_times(0, zero, tgt)  # take-off legs
     home = mission.leg_times(0, tgt, zero) - save_home  # return legs
     h0 = np.hypot(*(pts[1:, :2] - pts[0, :2]).T)
+    flat = radial_lengths(h0, near)
     scales = np.asarray(SCALES)
     # finer floors where they add up over many targets; a few ms on small fields
     far_t, far_x90 = far_floors(mission, 0, radius, v1 * scales, cells=min(3000, max(96, 4 * n)))
@@ -512,8 +520,6 @@ def degree_terms(mission: Mission, drone: int, k: int = 16) -> DegreeTerms:
     pts = np.asarray(mission.flight_points)
     near, radius, fwd, back = neighbour_times(mission, drone, k)
     v1, v2 = speeds(mission, drone)
-    rows = np.repeat(np.arange(1, n + 1), near.shape[1])
-    flat = np.hypot(*(pts[near.ravel() + 1, :2] - pts[rows, :2]).T).reshape(near.shape)
     save, save_home = mission.turn_saving(drone)
     turns = turn_table(mission, drone, near)
     tgt = np.arange(1, n + 1)
@@ -521,6 +527,7 @@ def degree_terms(mission: Mission, drone: int, k: int = 16) -> DegreeTerms:
     up = mission.leg_times(drone, zero, tgt)
     home = mission.leg_times(drone, tgt, zero) - save_home
     h0 = np.hypot(*(pts[1:, :2] - pts[0, :2]).T)
+    flat = radial_lengths(h0, near)
     scales = np.asarray(SCALES)
     _, far_x = far_floors(mission, drone, radius, v1 * scales, cells=min(3000, max(96, 4 * n)))
     hold = np.asarray(mission.hold_time)

@@ -43,7 +43,7 @@ import numpy as np
 
 from ..fleet import Drone
 from ..mission import Mission
-from .bound import DegreeTerms, degree_terms, far_floors
+from .bound import DegreeTerms, degree_terms, far_floors, radial_lengths
 from .costs import neighbour_times, top_speed
 
 K = 16
@@ -109,8 +109,8 @@ def class_terms(mission: Mission, rep: int, k: int = K) -> Terms:
         leg = np.minimum(fwd, back)
         far_t, far_x = far_floors(mission, rep, radius, np.asarray([v1]), cells=CELLS)
         inter = np.minimum(leg.min(axis=1), far_t)
-        rows = np.repeat(np.arange(1, n + 1), near.shape[1])
-        flat = np.hypot(*(pts[near.ravel() + 1, :2] - pts[rows, :2]).T).reshape(near.shape)
+        # beyond each leg's radial travel (see ``bound``'s module doc)
+        flat = radial_lengths(h0, near)
         xo = np.maximum(np.minimum((leg - flat / v1).min(axis=1), far_x[:, 0]), 0.0)
     return Terms(hold + np.minimum(inter, home), float(up.min()),
                  hold + np.minimum(xo, x_land), x_first, 1.0 / v1 + 1.0 / v2)
