@@ -203,3 +203,47 @@ def test_radial_excess_raises_the_bound_on_rows_and_stays_below_the_optimum(moti
             assert old <= got * (1 + 1e-12)
             raised += got > old * (1 + 1e-9)
     assert raised > 0
+
+
+def block_field(seed: int, rows: int, per_row: int, m: int, off: float) -> Mission:
+    """A small orchard block (rows along x, the base ``off`` m south of its middle), the
+    vehicle model, a battery of a few trees a sortie."""
+    rng = np.random.default_rng(seed)
+    r, c = np.meshgrid(np.arange(rows), np.arange(per_row), indexing="ij")
+    x = c.ravel() * 2.0 + rng.normal(0, 0.05, r.size)
+    y = r.ravel() * 4.5 + rng.normal(0, 0.05, r.size)
+    z = 3.0 + rng.uniform(-1.0, 1.0, r.size)
+    hold = float(rng.uniform(2.0, 6.0))
+    far = math.hypot(per_row, off + 4.5 * rows)
+    d = Drone(speed=7.0, endurance=60.0 + 2 * far / 5 + (hold + 4.0) * float(rng.uniform(2, 6)),
+              tank=float(rng.uniform(1.0, 3.0)), swap_time=float(rng.uniform(0, 30)),
+              motion="vehicle")
+    return Mission.build([x.mean(), -off, 0.0], np.column_stack([x, y, z]), drones=[d] * m,
+                         spray_time=np.full(r.size, hold), dose=np.full(r.size, 0.25))
+
+
+@settings(max_examples=4, deadline=None)
+@given(seed=st.integers(0, 10**6), rows=st.integers(2, 4), per_row=st.integers(3, 8),
+       m=st.integers(1, 3), off=st.floats(2.0, 40.0))
+def test_bound_is_below_every_solvers_plan_on_orchard_blocks(seed, rows, per_row, m, off):
+    """Every method's validated plan (timed with its real turns), and the sparse
+    large-field path's, never beat the sorties bound."""
+    import sprayplan.large as large
+    from sprayplan import solve
+    from sprayplan.solvers import METHODS, MaxIterations, large_field
+    from sprayplan.validate import validate
+
+    mis = block_field(seed, rows, per_row, m, off)
+    try:
+        mis.check_feasible()
+    except Exception:
+        return
+    lb = bound_mod.sortie_bound(mis)["makespan"]
+    plans = [solve(mis, name, stop=MaxIterations(3), seed=seed % 5).plan for name in METHODS]
+    with pytest.MonkeyPatch.context() as mp:
+        mp.setattr(large, "LARGE_N", 2)
+        assert large_field(mis)
+        plans.append(solve(mis.replace(), "memetic", stop=MaxIterations(3), seed=1).plan)
+    for plan in plans:
+        validate(plan)
+        assert lb <= plan.metrics.makespan * (1 + 1e-9)
