@@ -120,8 +120,9 @@ def decompose(plan):  # type: ignore[no-untyped-def]
     sortie's flight is its radial part far x kappa (far: its farthest tree from the base,
     horizontally), the take-off and landing legs beyond h / (their speed x ends_scale),
     the legs between trees beyond |dr| / (v1 x scale) (dr: how far the leg moves away from
-    or towards the base), and the detour: the rest of its radial travel (beyond 2 far). Legs are timed as flown (``Mission.route_leg_times``: the real turn
-    at each stop, as the makespan is). Idle is m x makespan less the work and swaps."""
+    or towards the base), and the detour: the rest of its radial travel (beyond 2 far).
+    Legs are timed as flown (``Mission.route_leg_times``: the real turn at each stop, as
+    the makespan is). Idle is m x makespan less the work and swaps."""
     from sprayplan.large.bound import sortie_bound, speeds
 
     mission = plan.mission

@@ -366,7 +366,7 @@ def _sortie_bound(mission: Mission, k: int) -> dict[str, float]:
     up = mission.leg_times(0, zero, tgt)  # take-off legs
     home = mission.leg_times(0, tgt, zero) - save_home  # return legs
     h0 = np.hypot(*(pts[1:, :2] - pts[0, :2]).T)
-    flat = radial_lengths(h0, near)
+    dr = radial_lengths(h0, near)
     scales = np.asarray(SCALES)
     # finer floors where they add up over many targets; a few ms on small fields
     far_t, far_x90 = far_floors(mission, 0, radius, v1 * scales, cells=min(3000, max(96, 4 * n)))
@@ -404,10 +404,10 @@ def _sortie_bound(mission: Mission, k: int) -> dict[str, float]:
     # at the faster of the speeds on its way
     kap_mixed = 1.0 / (v1 * scales) + 1.0 / np.maximum(v1 * scales, v2)
     for c, sc in enumerate(scales):
-        xo, _ = _two_least(leg - flat / (v1 * sc), far_x[:, c])
+        xo, _ = _two_least(leg - dr / (v1 * sc), far_x[:, c])
         xo = np.maximum(xo, 0.0)
         # by degrees: a target's half of its two legs between targets and its own turn
-        c2, cf, cl = _charges(np.maximum(leg90 - flat / (v1 * sc), 0.0), far_x90[:, c],
+        c2, cf, cl = _charges(np.maximum(leg90 - dr / (v1 * sc), 0.0), far_x90[:, c],
                               turns, save)
         xf = up - h0 / (v1 * sc)  # take-off / landing excess per target
         xl = home - h0 / (v2 * sc)
@@ -527,13 +527,13 @@ def degree_terms(mission: Mission, drone: int, k: int = 16) -> DegreeTerms:
     up = mission.leg_times(drone, zero, tgt)
     home = mission.leg_times(drone, tgt, zero) - save_home
     h0 = np.hypot(*(pts[1:, :2] - pts[0, :2]).T)
-    flat = radial_lengths(h0, near)
+    dr = radial_lengths(h0, near)
     scales = np.asarray(SCALES)
     _, far_x = far_floors(mission, drone, radius, v1 * scales, cells=min(3000, max(96, 4 * n)))
     hold = np.asarray(mission.hold_time)
     share, ends = [], []
     for c, sc in enumerate(scales):
-        c2, cf, cl = _charges(np.maximum(np.minimum(fwd, back) - flat / (v1 * sc), 0.0),
+        c2, cf, cl = _charges(np.maximum(np.minimum(fwd, back) - dr / (v1 * sc), 0.0),
                               far_x[:, c], turns, save)
         xf, xl = up - h0 / (v1 * sc), home - h0 / (v2 * sc)
         share.append(hold + c2)

@@ -110,8 +110,8 @@ def class_terms(mission: Mission, rep: int, k: int = K) -> Terms:
         far_t, far_x = far_floors(mission, rep, radius, np.asarray([v1]), cells=CELLS)
         inter = np.minimum(leg.min(axis=1), far_t)
         # beyond each leg's radial travel (see ``bound``'s module doc)
-        flat = radial_lengths(h0, near)
-        xo = np.maximum(np.minimum((leg - flat / v1).min(axis=1), far_x[:, 0]), 0.0)
+        dr = radial_lengths(h0, near)
+        xo = np.maximum(np.minimum((leg - dr / v1).min(axis=1), far_x[:, 0]), 0.0)
     return Terms(hold + np.minimum(inter, home), float(up.min()),
                  hold + np.minimum(xo, x_land), x_first, 1.0 / v1 + 1.0 / v2)
 
