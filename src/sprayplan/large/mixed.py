@@ -12,7 +12,8 @@ tank and swap time. Leg costs come per motion class from ``costs.sparse_costs`` 
    flown, as ``solve.py`` does; of the part's targets in that order or along their rows,
    ``strips.py``, whichever totals less; without limits into as many routes as the type
    has drones, the longest as short as possible) and scheduled on its drones, and the
-   sizes are moved towards equal makespans for a few rounds. A target a type cannot fly
+   sizes are moved towards equal makespans for a few rounds (after the first, each
+   type's split tries only the order that won the first). A target a type cannot fly
    (out of its range, over its tank) goes to a type that can.
 2. Each part's sorties are improved by the target moves of ``_kernels/cvrp.py``
    evaluated with the type's costs, turns and limits (on the part's own neighbour lists), then,
