@@ -5,6 +5,8 @@ and a fleet of full sorties with unequal sortie counts is evened out."""
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 import pytest
 from hypothesis import given, settings
@@ -121,3 +123,45 @@ def test_the_search_with_moves_is_never_longer_and_repeats(monkeypatch):
     monkeypatch.setattr(mixed, "type_moves", lambda mis, kinds, costs, pd: (float("inf"), pd))
     without = search(mis, method="memetic", stop=MaxIterations(0), seed=0, progress=None).plan
     assert runs[0].metrics.makespan <= without.metrics.makespan * (1 + 1e-9)
+
+
+@pytest.mark.parametrize("seed", range(3))
+def test_a_windows_split_is_optimal_by_the_flown_times(seed):
+    """A window of a part (fewer targets than the part, in local ids) is split with each
+    stop's turn on its own points: its least total against every cut of it timed by the
+    model itself (the legs all known: a part over a complete neighbour list)."""
+    from sprayplan.large.mixed import Part, _local, _rebuild, part_turns
+    from sprayplan.large.solve import linked
+    from sprayplan.large.windows import split_window
+
+    a = Drone(speed=4.0, endurance=90.0, tank=2.0, swap_time=7.0, motion="vehicle")
+    b = Drone(speed=2.5, endurance=120.0, tank=1.5, swap_time=5.0, motion="vehicle")
+    mis = field(14, 40 + seed, [a, b])
+    rng = np.random.default_rng(seed)
+    dose = np.asarray(mis.dose, dtype=np.float64)
+    for kd in drone_types(mis):
+        sc = sparse_costs(mis, kd.rep, mis.n - 1)  # every leg known
+        ids = np.arange(mis.n, dtype=np.int64)
+        near, ncost, base = _local(sc, ids, np.zeros((0, 2), dtype=np.int64))
+        part = Part(kd, ids, near, ncost, base, dose, kd.limit,
+                    linked(mis.n, [[int(x)] for x in ids], 2), part_turns(mis, kd, ids))
+        _rebuild(part)
+        window = rng.permutation(np.arange(6, mis.n))[:7].astype(np.int64)  # ids >= 6
+        got = split_window(part, window)
+        assert got is not None
+        best, n = math.inf, len(window)
+        for mask in range(1 << (n - 1)):
+            cuts = [0] + [q + 1 for q in range(n - 1) if mask >> q & 1] + [n]
+            total = 0.0
+            for x, y in zip(cuts[:-1], cuts[1:]):
+                s = window[x:y].tolist()
+                w = _flown_mean(mis, kd.rep, s)
+                if w > kd.limit * (1 + 1e-9) + 1e-9 or dose[s].sum() > kd.tank * (1 + 1e-9):
+                    total = math.inf
+                    break
+                total += w + kd.swap
+            best = min(best, total)
+        assert math.isfinite(best)
+        assert got[0] == pytest.approx(best, rel=1e-9)
+        flown = sum(_flown_mean(mis, kd.rep, s) + kd.swap for s in got[1])
+        assert flown == pytest.approx(got[0], rel=1e-9)
