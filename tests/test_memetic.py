@@ -254,3 +254,22 @@ def test_the_seeds_first_local_search_stops_between_parts_once_the_budget_is_spe
     assert len(parts) == 1
     validate(res.plan)
     assert res.iterations == 0
+
+
+def test_a_stalled_population_restarts_below_ils_from_only():
+    mission = random_mission(np.random.default_rng(3), 24, 2)
+    runs = {}
+    for key, params in (("small", Params(population=5, restart_small=10)),
+                        ("off", Params(population=5, restart_small=None)),
+                        ("large", Params(population=5, restart_small=10, ils_from=20))):
+        result = solve(mission, "memetic", stop=MaxIterations(80), seed=2, params=params)
+        validate(result.plan)
+        runs[key] = result
+    assert runs["small"].stats["restarts"] >= 2  # the optimum of 24 targets comes early
+    assert runs["off"].stats["restarts"] == 0
+    assert runs["large"].stats["restarts"] == 0  # restart_small is for fields below ils_from
+    again = solve(mission, "memetic", stop=MaxIterations(80), seed=2,
+                  params=Params(population=5, restart_small=10))
+    assert again.plan.routes == runs["small"].plan.routes
+    with pytest.raises(ValueError, match="restart_small"):
+        Params(restart_small=0)

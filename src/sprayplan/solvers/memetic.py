@@ -9,7 +9,8 @@ Children come from order crossover of two parents picked by binary tournament on
 biased fitness (rank by objective plus rank by diversity, the broken-pairs distance to
 the closest members). The population is trimmed back to ``population`` members when it
 reaches ``population + generation``; it restarts from scratch after ``restart_after``
-children without a new best.
+children without a new best (``restart_small`` iterations on fields below ``ils_from``;
+the best is kept, and the kicks go on from it).
 
 After each local search, or-3opt (``_kernels/oropt.py``: a segment of any length moved
 within its route, either way round) and the local search take turns from the targets the
@@ -95,6 +96,11 @@ class Params(FromFile):
     close: how many nearest members define a member's diversity contribution.
     neighbours: granular neighbour-list length of the local search.
     restart_after: children without a new best before the population restarts.
+    restart_small: on fields below ``ils_from`` targets, iterations (children and batches of
+        kicks) without a new best makespan before the population restarts instead (None:
+        ``restart_after``). There a converged population stalls for most of a 30 s budget
+        (mtsp150, 3 routes: no gain from 0.7 s to 23 s, 0.8 % above the best known);
+        a fresh one, beside the kicks that keep working on the best, finds other routes.
     max_moves: cap on improving moves per local search.
     default_time: time budget in seconds when neither a stop nor a time limit is given.
     default_patience: children without a new best that end a run without stop or limit
@@ -155,6 +161,7 @@ class Params(FromFile):
     close: int = 5
     neighbours: int = 16
     restart_after: int = 4000
+    restart_small: int | None = 300
     max_moves: int = 10_000_000
     default_time: float = 10.0
     default_patience: int | None = None
@@ -191,6 +198,8 @@ class Params(FromFile):
             raise ValueError("memetic: child_every must be >= 1 or None")
         if self.kick_again_within is not None and not self.kick_again_within >= 0:
             raise ValueError("memetic: kick_again_within must be >= 0 or None")
+        if self.restart_small is not None and self.restart_small < 1:
+            raise ValueError("memetic: restart_small must be >= 1 or None")
         if self.kick_after is not None and self.kick_after < 0:
             raise ValueError("memetic: kick_after must be >= 0 or None")
         for name in ("population", "generation", "neighbours", "restart_after", "max_moves",
@@ -635,6 +644,9 @@ def run(mission: Mission, *, params: Params, stop: Stop | None, seed: int,
     init_left = init_size
     again = False  # the last batch of kicks improved the best (first members): another next
     kick_again = params.kick_again and _short_budget(stop, params.kick_again_within)
+    restart_after = params.restart_after
+    if params.restart_small is not None and mission.n < params.ils_from:
+        restart_after = params.restart_small
     due = Throttle()
     first_time = None
 
@@ -685,7 +697,7 @@ def run(mission: Mission, *, params: Params, stop: Stop | None, seed: int,
         else:
             fitness = pop.biased_fitness(params.elite, params.close)
             offer(search.educate(search.crossover(pop, fitness)))
-        if since_best > params.restart_after and init_left <= 0:
+        if since_best > restart_after and init_left <= 0:
             pop = _Population(mu + lam + 1, mission.n)
             init_left = init_size
             since_best = 0
