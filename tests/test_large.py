@@ -583,6 +583,31 @@ def test_recut_of_a_window_gains_what_it_says(seed):
     assert sol.objective(args.swap) == pytest.approx(before - gain, rel=1e-9)
 
 
+@pytest.mark.parametrize("seed", range(3))
+def test_recut_of_part_of_the_field_times_its_turns_on_its_own_targets(seed):
+    """A window of some sorties only (fewer targets than the field): its new sorties carry
+    the turns their own stops make, so the total drops by exactly the gain reported and
+    every sortie fits the battery as flown (the base was read from the wrong row)."""
+    from sprayplan.large.solve import fleet_limits, recut, replace
+
+    mis = field(60, 90 + seed, motion="vehicle", endurance=160.0)
+    sol, args, _ = _solution(mis, 30, seed)
+    live = [r for r in range(len(sol.rwork)) if sol.rsize[r]]
+    routes = live[: 2 * len(live) // 3]
+    before = sol.objective(args.swap)
+    key = np.asarray(mis.flight_points[1:, 0], dtype=np.float64)
+    got = recut(sol, routes, key, sparse_costs(mis, 0, k=30), fleet_limits(mis), args.turns,
+                args.near, args.ncost)
+    assert got is not None
+    gain, cut = got
+    assert sum(len(c) for c in cut) < mis.n
+    assert replace(sol, routes, cut, tuple(args[:7]))
+    _check(mis, sol, args)
+    assert sol.objective(args.swap) == pytest.approx(before - gain, rel=1e-9)
+    limit = float(mis.drones[0].sortie_limit)
+    assert all(flown_mean(mis, c) <= limit * (1 + 1e-9) for c in cut)
+
+
 def test_flown_schedule_evens_the_drones_on_their_flown_times():
     from sprayplan.large.solve import flown_schedule
     from sprayplan.plan import Plan
