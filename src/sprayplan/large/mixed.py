@@ -12,16 +12,20 @@ tank and swap time. Leg costs come per motion class from ``costs.sparse_costs`` 
    flown, as ``solve.py`` does; of the part's targets in that order or along their rows,
    ``strips.py``, whichever totals less; without limits into as many routes as the type
    has drones, the longest as short as possible) and scheduled on its drones, and the
-   sizes are moved towards equal makespans for a few rounds. A target a type cannot fly
+   sizes are moved towards equal makespans for a few rounds (after the first, each
+   type's split tries only the order that won the first). A target a type cannot fly
    (out of its range, over its tank) goes to a type that can.
 2. Each part's sorties are improved by the target moves of ``_kernels/cvrp.py``
    evaluated with the type's costs, turns and limits (on the part's own neighbour lists), then,
    until the stop fires, by ruin-and-recreate on a part (drawn by its size), kept when
-   its total does not grow.
+   its total does not grow, and (with limits) windows of its sorties cut anew along its
+   rows (``windows.py``).
 3. With limits, the sorties of every type are assigned to all drones, each sortie timed
    on every type that can fly it (``sorties/schedule_mixed.py``); at the end each type's
    drones are evened out by single-target moves between their sorties
-   (``balanced_types``). Without limits each
+   (``balanced_types``), then targets move between drones of any two types, a cut piece
+   of a sortie of the busiest drone flown as a new sortie within the receiving type's
+   limits (``type_moves.py``), and each type is balanced again. Without limits each
    drone flies one route of its type; every few iterations a part's routes are joined
    and cut again (min-max), which never lengthens the longest.
 """
@@ -48,6 +52,7 @@ from .costs import SparseCosts, pair_costs, sparse_costs
 from .solve import (
     ACCEPT,
     NO_TURNS,
+    RECUT_SHARE,
     RTOL,
     SCHEDULE_EVERY,
     K,
@@ -64,7 +69,10 @@ from .solve import (
     with_legs,
 )
 from .strips import strip_order
+from .type_moves import type_moves
+from .windows import Rows, recut_window, rows_of
 
+WAYS = (0, 1, 2)  # a part's orders its split tries (``best_split``)
 SHARE_ROUNDS = 6  # rounds of part sizes towards equal makespans
 RECUT_EVERY = 200  # iterations between min-max re-cuts of a part (no limits)
 SWEEP = 500  # targets per local-search window (no limits)
@@ -262,6 +270,7 @@ def shares(mission: Mission, kinds: list[DroneType], costs: list[SparseCosts],
     speed = np.asarray([mission.drones[kd.rep].speed for kd in kinds])
     want = np.asarray([len(kd.drones) for kd in kinds], dtype=np.float64) * speed
     best: tuple[float, list[np.ndarray]] = (math.inf, [])
+    ways: list[tuple[int, ...]] = [WAYS] * len(kinds)  # after the first round: its winner
     for _ in range(SHARE_ROUNDS):
         edges = np.rint(np.concatenate([[0.0], np.cumsum(want / want.sum())]) * n).astype(int)
         owner = np.zeros(n, dtype=np.int64)
@@ -271,8 +280,10 @@ def shares(mission: Mission, kinds: list[DroneType], costs: list[SparseCosts],
         if bad.any():  # to the first type that can fly it
             owner[bad] = np.argmax(ok[:, tour[bad]], axis=0)
         parts = [tour[owner == t] for t in range(len(kinds))]
-        spans = np.asarray([_span(best_split(costs[t], parts[t], kd, dose, single), kd, single)
-                            for t, kd in enumerate(kinds)])
+        splits = [best_split(costs[t], parts[t], kd, dose, single, ways[t])
+                  for t, kd in enumerate(kinds)]
+        ways = [(way,) for _, way in splits]
+        spans = np.asarray([_span(got, kd, single) for (got, _), kd in zip(splits, kinds)])
         if spans.max() < best[0]:
             best = (float(spans.max()), parts)
         sizes = np.asarray([len(p) for p in parts], dtype=np.float64)
@@ -297,13 +308,20 @@ def start_tours(mission: Mission, sc: SparseCosts, single: bool) -> list[np.ndar
 
 
 def best_split(sc: SparseCosts, ids_in_order: np.ndarray, kd: DroneType,
-               dose_all: np.ndarray, single: bool) -> Split:
-    """``split_part`` of the targets in the given order or, for a type with limits, along
-    their rows (``strips.strip_order``, the first row flown either way), whichever totals
-    less work + swaps."""
-    got = split_part(sc, ids_in_order, kd, dose_all, len(kd.drones) if single else None)
-    if single or (math.isinf(kd.limit) and math.isinf(kd.tank)) or len(ids_in_order) < 2:
-        return got  # routes cut min-max: the given order
+               dose_all: np.ndarray, single: bool, ways: tuple[int, ...] = (0, 1, 2)
+               ) -> tuple[Split, int]:
+    """(split, way): ``split_part`` of the targets in the given order (way 0) or, for a
+    type with limits, along their rows (``strips.strip_order``, the first row flown one
+    way, 1, or the other, 2), whichever of ``ways`` totals less work + swaps."""
+    limited = not (single or (math.isinf(kd.limit) and math.isinf(kd.tank))
+                   or len(ids_in_order) < 2)
+    if not limited or 0 in ways:
+        got, way = split_part(sc, ids_in_order, kd, dose_all,
+                              len(kd.drones) if single else None), 0
+        if not limited:
+            return got, way  # routes cut min-max: the given order
+    else:
+        got, way = Split([], np.zeros(0), kd.limit), -1
     pts = np.asarray(sc.mission.flight_points)
     xy = pts[1:, :2][ids_in_order]
     nearest = np.asarray(sc.near)[ids_in_order, 0]
@@ -313,19 +331,21 @@ def best_split(sc: SparseCosts, ids_in_order: np.ndarray, kd: DroneType,
     nn = np.where(inside, local[np.maximum(nearest, 0)], -1)
     if (nn < 0).any():
         nn = _nearest_inside(xy, nn)
-    for flip in (False, True):
+    for w, flip in ((1, False), (2, True)):
+        if w not in ways:
+            continue
         rows = ids_in_order[strip_order(xy, nn, pts[0, :2], flip)]
         other = split_part(sc, rows, kd, dose_all, None)
-        if _total(other, kd) < _total(got, kd) * (1 - 1e-12):
-            got = other
-    return got
+        if way < 0 or _total(other, kd) < _total(got, kd) * (1 - 1e-12):
+            got, way = other, w
+    return got, way
 
 
 def build_part(sc: SparseCosts, ids_in_order: np.ndarray, kd: DroneType,
                dose_all: np.ndarray, single: bool, rng: np.random.Generator) -> Part:
     """A part's sorties from its best split (``best_split``), improved by the local
     search."""
-    got = best_split(sc, ids_in_order, kd, dose_all, single)
+    got = best_split(sc, ids_in_order, kd, dose_all, single)[0]
     return _part(sc, kd, ids_in_order, got.sorties, got.limit, single, rng)
 
 
@@ -361,6 +381,18 @@ def _part(sc: SparseCosts, kd: DroneType, ids: np.ndarray, chunks: list[np.ndarr
     if not single:  # long routes make each move dear: the search sweeps them (SWEEP)
         local_search(order, 50 * len(ids), len(ids), *sol.arrays(), *part.args())
     return part
+
+
+def part_rows(sc: SparseCosts, part: Part) -> Rows:
+    """The part's ``windows.Rows`` (its targets' nearest neighbours inside it)."""
+    pts = np.asarray(sc.mission.flight_points)
+    xy = pts[1:, :2][part.ids]
+    local = np.full(sc.mission.n, -1, dtype=np.int64)
+    local[part.ids] = np.arange(len(part.ids))
+    nn = local[np.asarray(sc.near)[part.ids, 0]]
+    if (nn < 0).any():
+        nn = _nearest_inside(xy, nn)
+    return rows_of(part, nn, xy, pts[0, :2])
 
 
 def _rebuild(part: Part) -> None:
@@ -508,17 +540,45 @@ def search(mission: Mission, *, method: str, stop: Stop, seed: int,
              for t, kd in enumerate(kinds)]
     memo: dict[Any, float] = {}
     kept = schedule(mission, kinds, costs, parts, single, memo)
-    history = [(time.perf_counter() - t0, kept[0])]
+    done = finished(mission, kinds, costs, kept, single)  # the best plan, as returned
+    history = [(time.perf_counter() - t0, done[0])]
+
+    def offer(got: tuple[float, list[list[list[int]]]], now: float) -> None:
+        """A schedule of the parts: kept when shorter, and its finished plan when that
+        is shorter than the best."""
+        nonlocal kept, done
+        if got[0] < kept[0] * (1 - 1e-12):
+            kept = got
+            fin = finished(mission, kinds, costs, got, single)
+            if fin[0] < done[0] * (1 - 1e-12):
+                done = fin
+                history.append((now - t0, fin[0]))
+
     values = [p.sol.objective(p.kind.swap) for p in parts]
     weights = np.asarray([max(1, len(p.ids)) for p in parts], dtype=np.float64)
     weights /= weights.sum()
     touched = np.empty(64, dtype=np.int64)
+    rows = [None if single or len(p.ids) < 2 else part_rows(costs[t], p)
+            for t, p in enumerate(parts)]
     iteration, fresh, last_report = 0, False, time.perf_counter()
+    recuts, start_work = 0, sum(values)
     while not stop(history[-1][1]):
         iteration += 1
         t = int(rng.choice(len(parts), p=weights)) if len(parts) > 1 else 0
         p = parts[t]
         n_t = len(p.ids)
+        got_rows = rows[t]
+        if got_rows is not None and rng.random() < RECUT_SHARE:
+            if recut_window(p, got_rows, rng):
+                recuts += 1
+                v = p.sol.objective(p.kind.swap)
+                fresh = fresh or v < values[t] * (1 - 1e-12)
+                values[t] = v
+            if fresh and iteration % SCHEDULE_EVERY == 0:
+                fresh = False
+                offer(schedule(mission, kinds, costs, parts, single, memo),
+                      time.perf_counter())
+            continue
         if single and iteration % RECUT_EVERY == 0:
             got = recut(p, costs[t], rng)
             if got is not None:
@@ -559,28 +619,39 @@ def search(mission: Mission, *, method: str, stop: Stop, seed: int,
             fresh = False
             got2 = schedule(mission, kinds, costs, parts, single, memo)
             now = time.perf_counter()
-            if got2[0] < kept[0] * (1 - 1e-12):
-                kept = got2
-                history.append((now - t0, got2[0]))
+            offer(got2, now)
             if progress is not None and now - last_report >= 0.5:
                 last_report = now
                 progress(ProgressEvent(method, iteration, now - t0, history[-1][1],
                                        stop.fraction()))
-    got2 = schedule(mission, kinds, costs, parts, single, memo)
-    if got2[0] < kept[0] * (1 - 1e-12):
-        kept = got2
-        history.append((time.perf_counter() - t0, got2[0]))
-    if not single:
-        got2 = balanced_types(mission, kinds, costs, kept[1])
-        if got2[0] < kept[0] * (1 - 1e-12):
-            kept = got2
-            history.append((time.perf_counter() - t0, got2[0]))
-    plan = Plan.from_sorties(mission, kept[1])
+    offer(schedule(mission, kinds, costs, parts, single, memo), time.perf_counter())
+    plan = Plan.from_sorties(mission, done[1])
     return Result(plan=plan, method=method, seed=seed, runtime=0.0, iterations=iteration,
                   history=history,
                   stats={"phase": "large-field routes" if single else
                          "large-field mixed-fleet sorties",
-                         "types": len(kinds), "sorties": sum(len(s) for s in kept[1])})
+                         "types": len(kinds), "sorties": sum(len(s) for s in done[1]),
+                         "start_work": start_work, "total_work": sum(values),
+                         "recuts": recuts})
+
+
+def finished(mission: Mission, kinds: list[DroneType], costs: list[SparseCosts],
+             got: tuple[float, list[list[list[int]]]], single: bool
+             ) -> tuple[float, list[list[list[int]]]]:
+    """A schedule (makespan, sorties per drone) as returned: with limits, each type's
+    drones balanced (``balanced_types``), then targets moved between the types
+    (``type_moves``) and each type balanced again, the shortest of these kept."""
+    if single:
+        return got
+    out = got
+    cands = [balanced_types(mission, kinds, costs, got[1])]
+    if len(kinds) > 1:  # targets between the types, then each type balanced again
+        moved = type_moves(mission, kinds, costs, min(got, cands[0], key=lambda c: c[0])[1])
+        cands += [moved, balanced_types(mission, kinds, costs, moved[1])]
+    for c in cands:
+        if c[0] < out[0] * (1 - 1e-12):
+            out = c
+    return out
 
 
 def balanced_types(mission: Mission, kinds: list[DroneType], costs: list[SparseCosts],
