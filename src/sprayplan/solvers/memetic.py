@@ -153,6 +153,15 @@ class Params(FromFile):
     route_tsp_kicks: kicks per node of a route per TSP search.
     route_tsp_window: longest segment a kick moves.
     route_tsp_near: candidate-list length of the TSP search.
+    starts: on fields of ``starts_from`` to ``starts_below`` targets, the run begins with
+        this many independent starts (the seed solution and its ILS, each with its own
+        random stream), each for ``start_share`` of a known time budget; the best of them
+        is searched for the rest. There the first seconds fix which routes take which
+        clusters, and ruins of up to 160 targets do not move a cluster of 100-500 (d1655,
+        3 and 5 routes, 60 s: a bad seed's best at 6 s is its best at 60 s within 0.8 %,
+        and four 6 s starts on one seed spread from 2.7 to 5.3 %). 1: one start.
+    start_share: fraction of the time budget each start gets.
+    starts_from, starts_below: the field sizes given ``starts`` (None: none).
     """
 
     population: int = 25
@@ -186,6 +195,10 @@ class Params(FromFile):
     route_tsp_kicks: int = 10
     route_tsp_window: int = 30
     route_tsp_near: int = 10
+    starts: int = 4
+    start_share: float = 0.1
+    starts_from: int | None = 1500
+    starts_below: int = 2000
 
     def __post_init__(self) -> None:
         if self.default_patience is not None and self.default_patience < 1:
@@ -198,6 +211,8 @@ class Params(FromFile):
             raise ValueError("memetic: child_every must be >= 1 or None")
         if self.kick_again_within is not None and not self.kick_again_within >= 0:
             raise ValueError("memetic: kick_again_within must be >= 0 or None")
+        if self.starts < 1 or not 0 < self.start_share * self.starts < 1:
+            raise ValueError("memetic: starts must be >= 1 and starts * start_share in (0, 1)")
         if self.restart_small is not None and self.restart_small < 1:
             raise ValueError("memetic: restart_small must be >= 1 or None")
         if self.kick_after is not None and self.kick_after < 0:
@@ -649,9 +664,13 @@ def run(mission: Mission, *, params: Params, stop: Stop | None, seed: int,
         restart_after = params.restart_small
     due = Throttle()
     first_time = None
+    starts, share = _starts(mission, params, stop)
+    kept: list[Individual] = []  # the bests of the finished starts
+    record = math.inf  # the best makespan over all starts
+    begun = 1
 
     def offer(ind: Individual | None) -> None:
-        nonlocal best, since_best, first_time
+        nonlocal best, since_best, first_time, record
         if ind is None:
             return
         if best is None or ind.key < best.key:
@@ -659,8 +678,10 @@ def run(mission: Mission, *, params: Params, stop: Stop | None, seed: int,
             best = ind
             if first_time is None:
                 first_time = time.perf_counter() - t0
-            if improved:
+            if ind.makespan < record:
                 history.append((time.perf_counter() - t0, ind.makespan))
+                record = ind.makespan
+            if improved:
                 since_best = 0
         if not pop.is_clone(ind):
             pop.add(ind)
@@ -670,7 +691,19 @@ def run(mission: Mission, *, params: Params, stop: Stop | None, seed: int,
     seeds = search.seeds(initial)
     for ind in seeds:
         offer(ind)
-    while not stop(best.makespan if best is not None else math.inf):
+    while not stop(record):
+        now = time.perf_counter() - t0
+        if begun < starts and now >= begun * share:
+            if best is not None:  # the next start: the seed solution again, a fresh walk
+                kept.append(best)
+            best, search.walk, search.rates = None, None, [None] * len(params.ils_scales)
+            begun += 1
+            for ind in search.seeds(initial):
+                offer(ind)
+            continue
+        if kept and now >= starts * share:  # the starts are over: the best of all goes on
+            best = min(kept + ([best] if best is not None else []), key=lambda i: i.key)
+            kept, search.walk = [], None
         iteration += 1
         since_best += 1
         large = mission.n >= params.ils_from
@@ -704,7 +737,9 @@ def run(mission: Mission, *, params: Params, stop: Stop | None, seed: int,
             restarts += 1
         now = time.perf_counter() - t0
         if progress is not None and best is not None and due(now):
-            progress(ProgressEvent(NAME, iteration, now, best.makespan, stop.fraction()))
+            progress(ProgressEvent(NAME, iteration, now, record, stop.fraction()))
+    if kept:
+        best = min(kept + ([best] if best is not None else []), key=lambda i: i.key)
     if best is None:
         raise NoSingleSortie(
             f"no split of any tried order into {mission.m} single-sortie routes keeps every "
@@ -714,8 +749,19 @@ def run(mission: Mission, *, params: Params, stop: Stop | None, seed: int,
     if progress is not None:
         progress(ProgressEvent(NAME, iteration, time.perf_counter() - t0, best.makespan, 1.0))
     return Result(plan=plan, method=NAME, seed=seed, runtime=0.0, iterations=iteration,
-                  history=history, stats={"restarts": restarts, "first_plan_time": first_time,
+                  history=history, stats={"restarts": restarts, "starts": begun,
+                                          "first_plan_time": first_time,
                                           "total": best.total})
+
+
+def _starts(mission: Mission, params: Params, stop: Stop) -> tuple[int, float]:
+    """(starts, seconds each): ``params.starts`` on fields in the ``starts_from`` range
+    when the time budget is known, else one."""
+    left = seconds_left(stop)
+    lo = params.starts_from
+    if left is None or lo is None or not lo <= mission.n < params.starts_below:
+        return 1, math.inf
+    return params.starts, params.start_share * left
 
 
 def _short_budget(stop: Stop, within: float | None) -> bool:
