@@ -6,6 +6,7 @@ from __future__ import annotations
 
 import itertools
 import math
+from collections.abc import Iterable, Iterator
 
 import numpy as np
 import pytest
@@ -88,6 +89,19 @@ def even_field(n: int, seed: int, m: int, motion: str) -> Mission:
                          dose=np.full(n, 0.1))
 
 
+def _solved(fields: Iterable[Mission], motion: str) -> Iterator[tuple[int, Mission, float]]:
+    """(index, field, brute-force optimum) of the feasible ``fields`` with a finite optimum
+    (vehicle: real turns)."""
+    for seed, mis in enumerate(fields):
+        try:
+            mis.check_feasible()
+        except Exception:
+            continue
+        opt = _optimum(mis, true_sortie_times(mis)) if motion == "vehicle" else _optimum(mis)
+        if math.isfinite(opt):
+            yield seed, mis, opt
+
+
 def _without_ladders(mis: Mission, k: int) -> float:
     keep = bound_mod.ladder
     bound_mod.ladder = lambda *a, **kw: None  # type: ignore[assignment]
@@ -102,15 +116,8 @@ def test_ladders_raise_the_bound_and_stay_below_the_optimum(motion):
     """On fields where whole targets fill the battery, the ladders raise the bound on
     some, and never above the brute-force optimum (vehicle: real turns)."""
     raised = 0
-    for seed in range(10):
-        mis = even_field(5, 900 + seed, 1 + seed % 2, motion)
-        try:
-            mis.check_feasible()
-        except Exception:
-            continue
-        opt = _optimum(mis, true_sortie_times(mis)) if motion == "vehicle" else _optimum(mis)
-        if not math.isfinite(opt):
-            continue
+    fields = (even_field(5, 900 + seed, 1 + seed % 2, motion) for seed in range(10))
+    for seed, mis, opt in _solved(fields, motion):
         for k in (2, 4):
             got = bound_mod._sortie_bound(mis, k)["makespan"]
             assert 0 < got <= opt * (1 + 1e-9), (seed, k, got, opt)
@@ -184,16 +191,9 @@ def test_radial_excess_raises_the_bound_on_rows_and_stays_below_the_optimum(moti
     (not their length) raises the bound on some fields, never above the brute-force
     optimum (vehicle: real turns)."""
     raised = 0
-    for seed in range(8):
-        mis = row_field(5, 300 + seed, 1 + seed % 2, motion,
-                        spread=float(10 + 6 * seed), gap=2.0)
-        try:
-            mis.check_feasible()
-        except Exception:
-            continue
-        opt = _optimum(mis, true_sortie_times(mis)) if motion == "vehicle" else _optimum(mis)
-        if not math.isfinite(opt):
-            continue
+    fields = (row_field(5, 300 + seed, 1 + seed % 2, motion, spread=float(10 + 6 * seed),
+                        gap=2.0) for seed in range(8))
+    for seed, mis, opt in _solved(fields, motion):
         for k in (2, 4):
             got = bound_mod._sortie_bound(mis, k)["makespan"]
             assert 0 < got <= opt * (1 + 1e-9), (seed, k, got, opt)

@@ -316,6 +316,24 @@ def _flown_mean(mis: Mission, drone: int, s: list[int]) -> float:
                               + mis.route_leg_times(drone, nodes[::-1]).sum())
 
 
+def _best_split(mis: Mission, kd, tour: np.ndarray, dose: np.ndarray) -> float:  # type: ignore[no-untyped-def]
+    """The least total work + swaps over every cut of ``tour`` into sorties of type ``kd``,
+    each sortie timed as flown (brute force)."""
+    best, n = math.inf, len(tour)
+    for mask in range(1 << (n - 1)):
+        cuts = [0] + [q + 1 for q in range(n - 1) if mask >> q & 1] + [n]
+        total = 0.0
+        for x, y in zip(cuts[:-1], cuts[1:]):
+            s = tour[x:y].tolist()
+            w = _flown_mean(mis, kd.rep, s)
+            if w > kd.limit * (1 + 1e-9) + 1e-9 or dose[s].sum() > kd.tank * (1 + 1e-9):
+                total = math.inf
+                break
+            total += w + kd.swap
+        best = min(best, total)
+    return best
+
+
 @pytest.mark.parametrize("seed", range(3))
 def test_a_parts_split_is_optimal_by_the_flown_times(seed):
     """A part (some of the targets, in local ids) is cut by each stop's turn as flown: its
@@ -334,19 +352,7 @@ def test_a_parts_split_is_optimal_by_the_flown_times(seed):
         sc = sparse_costs(mis, kd.rep, 8)
         dose = np.asarray(mis.dose, dtype=np.float64)
         got = split_part(sc, tour, kd, dose, None)
-        best = math.inf
-        n = len(tour)
-        for mask in range(1 << (n - 1)):
-            cuts = [0] + [q + 1 for q in range(n - 1) if mask >> q & 1] + [n]
-            total = 0.0
-            for x, y in zip(cuts[:-1], cuts[1:]):
-                s = tour[x:y].tolist()
-                w = _flown_mean(mis, kd.rep, s)
-                if w > kd.limit * (1 + 1e-9) + 1e-9 or dose[s].sum() > kd.tank * (1 + 1e-9):
-                    total = math.inf
-                    break
-                total += w + kd.swap
-            best = min(best, total)
+        best = _best_split(mis, kd, tour, dose)
         assert math.isfinite(best)
         assert float(got.work.sum()) + kd.swap * len(got.sorties) == pytest.approx(best,
                                                                                      rel=1e-9)

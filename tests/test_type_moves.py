@@ -20,7 +20,7 @@ from sprayplan.mission import Mission
 from sprayplan.solvers import MaxIterations
 from sprayplan.validate import validate
 
-from .test_large_mixed import _flown_mean, field, fleet
+from .test_large_mixed import _best_split, _flown_mean, field, fleet
 
 
 def _setup(mis: Mission):  # type: ignore[no-untyped-def]
@@ -149,18 +149,7 @@ def test_a_windows_split_is_optimal_by_the_flown_times(seed):
         window = rng.permutation(np.arange(6, mis.n))[:7].astype(np.int64)  # ids >= 6
         got = split_window(part, window)
         assert got is not None
-        best, n = math.inf, len(window)
-        for mask in range(1 << (n - 1)):
-            cuts = [0] + [q + 1 for q in range(n - 1) if mask >> q & 1] + [n]
-            total = 0.0
-            for x, y in zip(cuts[:-1], cuts[1:]):
-                s = window[x:y].tolist()
-                w = _flown_mean(mis, kd.rep, s)
-                if w > kd.limit * (1 + 1e-9) + 1e-9 or dose[s].sum() > kd.tank * (1 + 1e-9):
-                    total = math.inf
-                    break
-                total += w + kd.swap
-            best = min(best, total)
+        best = _best_split(mis, kd, window, dose)
         assert math.isfinite(best)
         assert got[0] == pytest.approx(best, rel=1e-9)
         flown = sum(_flown_mean(mis, kd.rep, s) + kd.swap for s in got[1])
