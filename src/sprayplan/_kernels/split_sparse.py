@@ -22,22 +22,23 @@ from .cvrp import turn_at
 def tour_turns(tour: np.ndarray, xy: np.ndarray, delay: float, home: float
                ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
     """(inner, first, last, single): the turn terms of each tour position as an inner
-    stop, the first or last stop of a sortie, or a sortie's lone target (``xy`` with
-    the base in row n = len(tour))."""
+    stop, the first or last stop of a sortie, or a sortie's lone target (``xy``: the
+    targets' points with the base's in its last row; the tour may be any of them)."""
     n = tour.shape[0]
+    b = xy.shape[0] - 1  # the base's id
     inner = np.zeros(n)
     first = np.zeros(n)
     last = np.zeros(n)
     single = np.zeros(n)
     for q in range(n):
         x = tour[q]
-        single[q] = turn_at(n, x, n, n, xy, delay, home)
+        single[q] = turn_at(b, x, b, b, xy, delay, home)
         if q + 1 < n:
-            first[q] = turn_at(n, x, tour[q + 1], n, xy, delay, home)
+            first[q] = turn_at(b, x, tour[q + 1], b, xy, delay, home)
         if q > 0:
-            last[q] = turn_at(tour[q - 1], x, n, n, xy, delay, home)
+            last[q] = turn_at(tour[q - 1], x, b, b, xy, delay, home)
         if 0 < q < n - 1:
-            inner[q] = turn_at(tour[q - 1], x, tour[q + 1], n, xy, delay, home)
+            inner[q] = turn_at(tour[q - 1], x, tour[q + 1], b, xy, delay, home)
     return inner, first, last, single
 
 

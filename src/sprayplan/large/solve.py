@@ -239,7 +239,7 @@ def split_giant(sc: SparseCosts, tour: np.ndarray, lim: Limits, total: bool = Fa
         legs = sc.legs(tour[:-1], tour[1:]) if len(tour) > 1 else np.zeros(0)
     dose = np.asarray(sc.mission.dose, dtype=np.float64)
     base = np.asarray(sc.base)
-    inner, first, last, single = _tour_turns(tour, turns)
+    inner, first, last, single = tour_turns(tour, *turns)
     value, starts = split_turned(tour, np.ascontiguousarray(legs), base, dose, inner, first,
                                  last, single, lim.limit, lim.tank, lim.swap, RTOL)
     if not math.isfinite(value):
@@ -261,16 +261,6 @@ def split_giant(sc: SparseCosts, tour: np.ndarray, lim: Limits, total: bool = Fa
             w += float(step[b - 1] - step[a] - inner[b - 1] + first[a] + last[b - 1])
         dur.append(w)
     return float(value), cut, dur
-
-
-def _tour_turns(tour: np.ndarray, turns: Turns) -> tuple[np.ndarray, ...]:
-    """``tour_turns`` of any tour, a window of sorties too: the kernel takes the base in
-    row len(tour), so a tour of fewer targets than the field gets its own points."""
-    xy, delay, home = turns
-    if delay == 0.0 or len(tour) == len(xy) - 1:
-        return tour_turns(tour, *turns)
-    pts = np.ascontiguousarray(np.concatenate([xy[tour], xy[-1:]]))
-    return tour_turns(np.arange(len(tour), dtype=np.int64), pts, delay, home)
 
 
 def resplit(sol: Sortied, sc: SparseCosts, lim: Limits, turns: Turns, near: np.ndarray,

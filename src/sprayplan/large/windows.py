@@ -55,9 +55,8 @@ def split_window(part: Any, tour: np.ndarray) -> tuple[float, list[list[int]]] |
     w = len(tour)
     if delay == 0.0:
         inner = first = last = single = np.zeros(w)
-    else:  # tour_turns takes the base in row len(tour): the window's own points
-        pts = np.ascontiguousarray(np.concatenate([xy[tour], xy[-1:]]))
-        inner, first, last, single = tour_turns(np.arange(w, dtype=np.int64), pts, delay, home)
+    else:
+        inner, first, last, single = tour_turns(tour, xy, delay, home)
     legs = np.ascontiguousarray(known_legs(tour, part.near, part.ncost))
     value, starts = split_turned(tour, legs, part.base, part.dose, inner, first, last, single,
                                  part.limit, kd.tank, kd.swap, RTOL)
