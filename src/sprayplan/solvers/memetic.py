@@ -702,7 +702,7 @@ def run(mission: Mission, *, params: Params, stop: Stop | None, seed: int,
                 offer(ind)
             continue
         if kept and now >= starts * share:  # the starts are over: the best of all goes on
-            best = min(kept + ([best] if best is not None else []), key=lambda i: i.key)
+            best = _best_of(kept, best)
             kept, search.walk = [], None
         iteration += 1
         since_best += 1
@@ -739,7 +739,7 @@ def run(mission: Mission, *, params: Params, stop: Stop | None, seed: int,
         if progress is not None and best is not None and due(now):
             progress(ProgressEvent(NAME, iteration, now, record, stop.fraction()))
     if kept:
-        best = min(kept + ([best] if best is not None else []), key=lambda i: i.key)
+        best = _best_of(kept, best)
     if best is None:
         raise NoSingleSortie(
             f"no split of any tried order into {mission.m} single-sortie routes keeps every "
@@ -752,6 +752,11 @@ def run(mission: Mission, *, params: Params, stop: Stop | None, seed: int,
                   history=history, stats={"restarts": restarts, "starts": begun,
                                           "first_plan_time": first_time,
                                           "total": best.total})
+
+
+def _best_of(kept: list[Individual], best: Individual | None) -> Individual:
+    """The best of the finished starts' bests and the current one."""
+    return min(kept + ([best] if best is not None else []), key=lambda i: i.key)
 
 
 def _starts(mission: Mission, params: Params, stop: Stop) -> tuple[int, float]:
