@@ -146,10 +146,41 @@ def _reverse(a: int, b: int, succ: np.ndarray, pred: np.ndarray) -> None:
         if x == b:
             break
         x = nx
-    succ[p] = b
-    pred[b] = p
-    succ[a] = s
-    pred[s] = a
+    _link(p, b, succ, pred)
+    _link(a, s, succ, pred)
+
+
+@njit(cache=True)
+def _link(a: int, b: int, succ: np.ndarray, pred: np.ndarray) -> None:
+    succ[a] = b
+    pred[b] = a
+
+
+@njit(cache=True)
+def _put(u: int, a: int, b: int, succ: np.ndarray, pred: np.ndarray) -> None:
+    """Link u between a and b."""
+    _link(a, u, succ, pred)
+    _link(u, b, succ, pred)
+
+
+@njit(cache=True)
+def _walk(buf: np.ndarray, q: int, x: int, stop: int, step: np.ndarray) -> int:
+    """Append x, step[x], ... up to (without) stop to buf from q; the new end."""
+    while x != stop:
+        buf[q] = x
+        q += 1
+        x = step[x]
+    return q
+
+
+@njit(cache=True)
+def _chain(d: int, buf: np.ndarray, lo: int, hi: int, succ: np.ndarray) -> None:
+    """Make sortie d the targets buf[lo:hi] in order (pred follows in rebuild)."""
+    prev = d
+    for i in range(lo, hi):
+        succ[prev] = buf[i]
+        prev = buf[i]
+    succ[prev] = d
 
 
 @njit(cache=True)
@@ -277,52 +308,17 @@ def _cross(u: int, v: int, c_uv: float, n: int, succ: np.ndarray, pred: np.ndarr
     if way == 0:
         return False
     buf = np.empty(rsize[ru] + rsize[rv], dtype=np.int64)
-    q = 0
-    x = succ[du_]  # u's head, then v's head backwards
-    while True:
-        buf[q] = x
-        q += 1
-        if x == u:
-            break
-        x = succ[x]
-    x = v
-    while x != dv_:
-        buf[q] = x
-        q += 1
-        x = pred[x]
+    q = _walk(buf, 0, succ[du_], su, succ)  # u's head, then v's head backwards
+    q = _walk(buf, q, v, dv_, pred)
     mid = q
     if way == 1:  # u's tail backwards, then v's tail
-        x = lu
-        while x != u:
-            buf[q] = x
-            q += 1
-            x = pred[x]
-        x = sv
-        while x != dv_:
-            buf[q] = x
-            q += 1
-            x = succ[x]
+        q = _walk(buf, q, lu, u, pred)
+        q = _walk(buf, q, sv, dv_, succ)
     else:  # u's tail, then v's tail backwards
-        x = su
-        while x != du_:
-            buf[q] = x
-            q += 1
-            x = succ[x]
-        x = lv
-        while x != v:
-            buf[q] = x
-            q += 1
-            x = pred[x]
-    prev = du_
-    for i in range(mid):
-        succ[prev] = buf[i]
-        prev = buf[i]
-    succ[prev] = du_
-    prev = dv_
-    for i in range(mid, q):
-        succ[prev] = buf[i]
-        prev = buf[i]
-    succ[prev] = dv_
+        q = _walk(buf, q, su, du_, succ)
+        q = _walk(buf, q, lv, v, pred)
+    _chain(du_, buf, 0, mid, succ)
+    _chain(dv_, buf, mid, q, succ)
     rebuild(ru, n, succ, pred, route, pos, legc, turnc, cumw, cuml, rwork, rload, rsize,
             dose, near, ncost, base, xy, delay, home)
     rebuild(rv, n, succ, pred, route, pos, legc, turnc, cumw, cuml, rwork, rload, rsize,
@@ -370,12 +366,8 @@ def try_node(u: int, n: int, succ: np.ndarray, pred: np.ndarray, route: np.ndarr
                 delta = d_rm + d_in + _relocation_turns(u, a, b, n, succ, pred, turnc, xy,
                                                          delay, home)
                 if -delta > eps and _fits(rwork[ru] + delta, rload[ru], limit, tank, rtol):
-                    succ[pu] = su
-                    pred[su] = pu
-                    succ[a] = u
-                    pred[u] = a
-                    succ[u] = b
-                    pred[b] = u
+                    _link(pu, su, succ, pred)
+                    _put(u, a, b, succ, pred)
                     rebuild(ru, n, succ, pred, route, pos, legc, turnc, cumw, cuml, rwork,
                             rload, rsize, dose, near, ncost, base, xy, delay, home)
                     return True
@@ -387,12 +379,8 @@ def try_node(u: int, n: int, succ: np.ndarray, pred: np.ndarray, route: np.ndarr
                 if gain > eps and _fits(rwork[rv] + d_in, rload[rv] + dose[u], limit, tank,
                                         rtol) and _fits(rwork[ru] + d_rm, 0.0, limit, tank,
                                                         rtol):
-                    succ[pu] = su
-                    pred[su] = pu
-                    succ[a] = u
-                    pred[u] = a
-                    succ[u] = b
-                    pred[b] = u
+                    _link(pu, su, succ, pred)
+                    _put(u, a, b, succ, pred)
                     rebuild(ru, n, succ, pred, route, pos, legc, turnc, cumw, cuml, rwork,
                             rload, rsize, dose, near, ncost, base, xy, delay, home)
                     rebuild(rv, n, succ, pred, route, pos, legc, turnc, cumw, cuml, rwork,
@@ -420,14 +408,8 @@ def try_node(u: int, n: int, succ: np.ndarray, pred: np.ndarray, route: np.ndarr
                                   rtol) and \
                             _fits(rwork[rv] + dv, rload[rv] - dose[v] + dose[u], limit, tank,
                                   rtol):
-                        succ[pu] = v
-                        pred[v] = pu
-                        succ[v] = su
-                        pred[su] = v
-                        succ[pv] = u
-                        pred[u] = pv
-                        succ[u] = sv
-                        pred[sv] = u
+                        _put(v, pu, su, succ, pred)
+                        _put(u, pv, sv, succ, pred)
                         rebuild(ru, n, succ, pred, route, pos, legc, turnc, cumw, cuml, rwork,
                                 rload, rsize, dose, near, ncost, base, xy, delay, home)
                         rebuild(rv, n, succ, pred, route, pos, legc, turnc, cumw, cuml, rwork,
@@ -459,18 +441,13 @@ def try_node(u: int, n: int, succ: np.ndarray, pred: np.ndarray, route: np.ndarr
                     # last nodes of both tails
                     last_u = pred[du_]
                     last_v = pred[dv_]
-                    succ[u] = v
-                    pred[v] = u
-                    succ[last_v] = du_
-                    pred[du_] = last_v
+                    _link(u, v, succ, pred)
+                    _link(last_v, du_, succ, pred)
                     if su == du_:
-                        succ[pv] = dv_
-                        pred[dv_] = pv
+                        _link(pv, dv_, succ, pred)
                     else:
-                        succ[pv] = su
-                        pred[su] = pv
-                        succ[last_u] = dv_
-                        pred[dv_] = last_u
+                        _link(pv, su, succ, pred)
+                        _link(last_u, dv_, succ, pred)
                     rebuild(ru, n, succ, pred, route, pos, legc, turnc, cumw, cuml, rwork,
                             rload, rsize, dose, near, ncost, base, xy, delay, home)
                     rebuild(rv, n, succ, pred, route, pos, legc, turnc, cumw, cuml, rwork,
@@ -587,8 +564,7 @@ def ruin_recreate(seed: int, size: int, n: int, succ: np.ndarray, pred: np.ndarr
         if c >= 0.0 and _fits(rwork[route[u]] + c - legc[pu] - legc[u]
                               + removal_turns(u, n, succ, pred, turnc, xy, delay, home), 0.0,
                               limit, tank, rtol):
-            succ[pu] = su
-            pred[su] = pu
+            _link(pu, su, succ, pred)
             r = route[u]
             removed[u] = True
             lst[m] = u
@@ -644,10 +620,7 @@ def ruin_recreate(seed: int, size: int, n: int, succ: np.ndarray, pred: np.ndarr
                     break
         if ba < 0:
             continue  # no slot left: the caller keeps slots free, so this does not happen
-        succ[ba] = u
-        pred[u] = ba
-        succ[u] = bb
-        pred[bb] = u
+        _put(u, ba, bb, succ, pred)
         rv = route[ba]
         rebuild(rv, n, succ, pred, route, pos, legc, turnc, cumw, cuml, rwork, rload, rsize,
                 dose, near, ncost, base, xy, delay, home)
