@@ -28,6 +28,7 @@ starts), which reports its peak resident memory (``ru_maxrss``). Per field size:
 from __future__ import annotations
 
 import argparse
+import gc
 import json
 import math
 import resource
@@ -96,9 +97,14 @@ def child(job: dict) -> dict:  # type: ignore[type-arg]
         out["iterations"] = res.iterations
         out["stats"] = {k: v for k, v in res.stats.items() if isinstance(v, (int, float, dict))}
     else:
-        t0 = time.perf_counter()
-        res = pyvrp_plan(mission, job["time"], job["seed"])
-        out["solve_s"] = time.perf_counter() - t0
+        try:
+            res = pyvrp_plan(mission, job["time"], job["seed"])
+        except NoPeerPlan as e:  # a result too: none in the time
+            out.update(e.stats, failed=str(e), peak_mb=_peak_mb())
+            return out
+        out["solve_s"] = res.runtime  # its search; the setup before it apart
+        out["iterations"] = res.iterations
+        out.update(res.stats)
     plan = validate(res.plan)
     met = plan.metrics
     out.update(makespan=met.makespan, bound=plan.lower_bound,
@@ -162,52 +168,140 @@ def decompose(plan):  # type: ignore[no-untyped-def]
     return {k: (float(got[k]), float(bound[k])) for k, _ in PARTS}
 
 
+class NoPeerPlan(RuntimeError):
+    """PyVRP ended without a feasible solution (``stats``: its seconds and iterations)."""
+
+    def __init__(self, message: str, stats: dict) -> None:  # type: ignore[type-arg]
+        super().__init__(message)
+        self.stats = stats
+
+
+def _ms_matrix(mission, block: int = 512):  # type: ignore[no-untyped-def]
+    """Our symmetric cost (``Mission.cost_matrix``'s entries, by ``pair_costs``) in integer
+    ms rounded up, (n + 1, n + 1) int64, built in row blocks of its upper triangle and
+    mirrored (the cost is symmetric bit for bit): no float n x n matrix, no n x n copies."""
+    from sprayplan.large.costs import pair_costs
+
+    size = mission.n + 1
+    ms = np.empty((size, size), dtype=np.int64)
+    for r0 in range(0, size, block):
+        r1 = min(size, r0 + block)
+        i = np.repeat(np.arange(r0, r1), size - r0)
+        j = np.tile(np.arange(r0, size), r1 - r0)
+        part = np.ceil(pair_costs(mission, 0, i, j) * 1000.0).astype(np.int64)
+        part = part.reshape(r1 - r0, size - r0)
+        ms[r0:r1, r0:] = part
+        ms[r0:, r0:r1] = part.T
+    np.fill_diagonal(ms, 0)  # rounded up: a route within the limit in ms is within it in s
+    return ms
+
+
+def _neighbours(ms: np.ndarray, k: int, block: int = 512) -> list[np.ndarray]:
+    """Each client's k nearest other clients by ms, nearest first: PyVRP's default granular
+    neighbourhood here (no time windows or prizes, one vehicle type with unit distance
+    cost: the proximity is the symmetric distance), from the matrix in row blocks, without
+    compute_neighbours' n x n proximity temporaries. Client c is location c + 1."""
+    n = ms.shape[0] - 1
+    k = min(k, n - 1)
+    out: list[np.ndarray] = []
+    for r0 in range(1, n + 1, block):
+        r1 = min(n + 1, r0 + block)
+        key = ms[r0:r1, 1:] * n + np.arange(n)  # by distance, ties to the lower index
+        key[np.arange(r1 - r0), np.arange(r0 - 1, r1 - 1)] = np.iinfo(np.int64).max  # not itself
+        near = np.argpartition(key, k - 1, axis=1)[:, :k]
+        rows = np.arange(r1 - r0)[:, None]
+        out.extend(near[rows, np.argsort(key[rows, near], axis=1)])
+    return out
+
+
 def pyvrp_plan(mission, seconds: float, seed: int):  # type: ignore[no-untyped-def]
     """PyVRP's routes for the mission (as a CVRP with a duration limit, fixed cost = swap
-    per route), scheduled on the drones; a validated Result."""
-    import pyvrp
+    per route), scheduled on the drones; a validated Result.
+
+    pyvrp.solve's algorithm (its iterated local search, default parameters and operators,
+    a random start improved by an exhaustive local search) assembled from its parts, so
+    that the n x n pieces are only PyVRP's two int64 matrices (distance = duration, copied
+    from one int64 matrix of ours, freed before the search) and the granular neighbours
+    come from ``_neighbours`` rather than compute_neighbours. The ``seconds`` count on
+    ``time.perf_counter`` from the start of the search (the random start and its local
+    search included); building the matrix, the data and the neighbours is ``setup_s``."""
+    from pyvrp import (
+        Activity,
+        ActivityType,
+        Client,
+        Depot,
+        IteratedLocalSearch,
+        Location,
+        PenaltyManager,
+        ProblemData,
+        RandomNumberGenerator,
+        Solution,
+        VehicleType,
+    )
+    from pyvrp.search import LocalSearch, PerturbationManager
+    from pyvrp.solve import SolveParams
     from pyvrp.stop import MaxRuntime
 
+    from sprayplan.bounds import lower_bound
+    from sprayplan.large.costs import pair_costs
     from sprayplan.plan import Plan
     from sprayplan.solvers.base import Result
     from sprayplan.sorties.schedule import assign, loads
 
+    t0 = time.perf_counter()
     d = mission.drones[0]
-    cost = np.asarray(mission.cost_matrix(0))
-    ms = np.ceil(cost * 1000.0).astype(np.int64)  # rounded up: a route within the limit in
-    np.fill_diagonal(ms, 0)                      # ms is within it in seconds
-    demand = np.rint(np.asarray(mission.dose) * 1000.0).astype(np.int64)
     n = mission.n
-    model = pyvrp.Model()
-    depot = model.add_depot(model.add_location(0, 0))
-    for i in range(n):
-        model.add_client(model.add_location(0, 0), delivery=int(demand[i]))
+    demand = np.rint(np.asarray(mission.dose) * 1000.0).astype(np.int64)
+    ms = _ms_matrix(mission)
     # one route = one sortie; enough of them for any sensible split
     need = math.ceil(demand.sum() / (1000 * d.tank)) if d.tank else 1
-    model.add_vehicle_type(num_available=max(4 * need, n // 5), capacity=int(1000 * d.tank),
-                           start_depot=depot, end_depot=depot,
-                           fixed_cost=round(1000 * d.swap_time),
-                           shift_duration=math.floor(1000 * d.sortie_limit))
-    data = model.data()
-    data = data.replace(distance_matrices=[ms], duration_matrices=[ms])
-    t0 = time.perf_counter()
-    res = pyvrp.solve(data, stop=MaxRuntime(seconds), seed=seed, display=False)
-    took = time.perf_counter() - t0
+    vehicle = VehicleType(num_available=max(4 * need, n // 5), capacity=[int(1000 * d.tank)],
+                          start_depot=0, end_depot=0, fixed_cost=round(1000 * d.swap_time),
+                          shift_duration=math.floor(1000 * d.sortie_limit))
+    data = ProblemData([Location(0, 0) for _ in range(n + 1)], [
+        Client(i + 1, delivery=[int(demand[i])]) for i in range(n)], [Depot(0)], [vehicle],
+        [ms], [ms])
+    params = SolveParams()
+    near = _neighbours(ms, params.neighbourhood.num_neighbours)
+    del ms  # PyVRP holds its own copies
+    gc.collect()
+    client = [Activity(ActivityType.CLIENT, c) for c in range(n)]
+    neighbours = {client[c]: [client[int(o)] for o in near[c]] for c in range(n)}
+    del near
+    rng = RandomNumberGenerator(seed=seed)
+    ls = LocalSearch(data, rng, neighbours, PerturbationManager(params.perturbation))
+    del neighbours
+    for op in params.operators:
+        if op.supports(data):
+            ls.add_operator(op(data))
+    pm = PenaltyManager(params.penalty.midpoint_penalties(data), params.penalty)
+    setup = time.perf_counter() - t0
+
+    stop = MaxRuntime(seconds)
+    stop(0)  # its clock starts here, with the search (MaxRuntime: at its first call)
+    t1 = time.perf_counter()
+    init = ls(Solution.make_random(data, rng), pm.max_cost_evaluator(), exhaustive=True)
+    start_s = time.perf_counter() - t1
+    res = IteratedLocalSearch(data, pm, ls, init, params.ils).run(stop, True, False)
+    took = time.perf_counter() - t1
     sol = res.best
     if not sol.is_feasible():
-        raise RuntimeError("PyVRP found no feasible solution in the time")
+        raise NoPeerPlan(f"no feasible solution in {seconds:g} s", {
+            "solve_s": took, "iterations": res.num_iterations, "setup_s": setup,
+            "start_s": start_s})
     sorties = [[int(a.idx) for a in r if a.is_client()] for r in sol.routes()]  # client ids
-    dur = [float(cost[np.r_[0, np.asarray(s) + 1], np.r_[np.asarray(s) + 1, 0]].sum())
-           for s in sorties]
+    dur = []
+    for s in sorties:
+        nodes = np.r_[0, np.asarray(s, dtype=np.int64) + 1, 0]
+        dur.append(float(pair_costs(mission, 0, nodes[:-1], nodes[1:]).sum()))
     groups = assign(dur, mission.m, d.swap_time)
     per_drone = [[sorties[i] for i in g] for g in groups]
     plan = Plan.from_sorties(mission, per_drone).oriented()
-    from sprayplan.bounds import lower_bound
-
     plan = plan.with_lower_bound(lower_bound(mission))
     span = max(loads(dur, groups, d.swap_time))
-    return Result(plan=plan, method="pyvrp", seed=seed, runtime=took, iterations=0,
-                  history=[(took, span)])
+    return Result(plan=plan, method="pyvrp", seed=seed, runtime=took,
+                  iterations=res.num_iterations, history=[(took, span)],
+                  stats={"setup_s": setup, "start_s": start_s})
 
 
 def run(job: dict) -> dict:  # type: ignore[type-arg]
@@ -286,18 +380,38 @@ def available_mb() -> float:
 
 
 def peer_need_mb(n: int, measured: dict | None) -> tuple[float, float]:  # type: ignore[type-arg]
-    """(MB the peer's dense matrices alone take at n: our cost matrix, its int copy and
-    PyVRP's distance and duration matrices, 8 bytes an entry each; its measured peak at
-    a smaller field scaled by the square of the size, or 0)."""
-    dense = 4 * 8.0 * (n + 1) ** 2 / 2**20
+    """(MB the peer's dense matrices alone take at n: PyVRP's distance and duration
+    matrices and, while it copies them, our int64 one, 8 bytes an entry each; its
+    measured peak at a smaller field, less the process's baseline, scaled by the square
+    of the size, plus the baseline, or 0)."""
+    dense = 3 * 8.0 * (n + 1) ** 2 / 2**20
     if measured is None:
         return dense, 0.0
-    return dense, measured["peak_mb"] * ((n + 1) / (measured["n"] + 1)) ** 2
+    base = measured.get("baseline_mb", 0.0)
+    return dense, base + (measured["peak_mb"] - base) * ((n + 1) / (measured["n"] + 1)) ** 2
 
 
-def report_peer(n: int, m: int, seconds: float, seed: int, big: tuple[int, float] | None = None
-                ) -> None:
+def peer_refused(n: int, measured: dict | None) -> str | None:  # type: ignore[type-arg]
+    """Why PyVRP is not run at n (None: it fits the memory available and PEER_MAX_MB)."""
+    dense, scaled = peer_need_mb(n, measured)
+    free = available_mb()
+    if max(dense, scaled) <= min(free, PEER_MAX_MB):
+        return None
+    why = f"its dense matrices alone take {dense / 1024:.1f} GB"
+    if measured is not None:
+        why += (f", and its {measured['peak_mb']:.0f} MB peak at n = {measured['n']} "
+                f"scaled by n^2 is {scaled / 1024:.1f} GB")
+    return (f"{why}; {free / 1024:.1f} GB are available, this benchmark lets it take "
+            f"{PEER_MAX_MB / 1024:.0f} GB (the target there is 2 GB; ours takes well under it)")
+
+
+def report_peer(n: int, m: int, seconds: float, seed: int, big: tuple[int, float] | None = None,
+                measured: dict | None = None) -> None:  # type: ignore[type-arg]
     """PyVRP beside memetic at n (and at ``big`` = (size, seconds) when it can fit)."""
+    why = peer_refused(n, measured)
+    if why is not None:
+        print(f"\n## peer at n = {n}: PyVRP not run: {why}")
+        return
     ours = run({"kind": "memetic", "n": n, "m": m, "seed": seed, "time": seconds,
                 "parts": True})
     try:
@@ -310,24 +424,25 @@ def report_peer(n: int, m: int, seconds: float, seed: int, big: tuple[int, float
     print(f"{'planner':<10} {'makespan s':>11} {'sorties':>8} {'gap LB':>8} {'run s':>7} "
           f"{'peak MB':>8}")
     for name, r in (("memetic", ours), ("pyvrp", peer)):
-        print(f"{name:<10} {r['makespan']:11.1f} {r['sorties']:8d} {gap(r):>8} "
-              f"{r['solve_s']:7.1f} {r['peak_mb']:8.0f}")
+        if "failed" in r:
+            print(f"{name:<10} {'-':>11} {'-':>8} {'-':>8} {r['solve_s']:7.1f} "
+                  f"{r['peak_mb']:8.0f}")
+        else:
+            print(f"{name:<10} {r['makespan']:11.1f} {r['sorties']:8d} {gap(r):>8} "
+                  f"{r['solve_s']:7.1f} {r['peak_mb']:8.0f}")
+    print(f"pyvrp: run s = its search (perf_counter from the random start, its exhaustive "
+          f"local search {peer['start_s']:.1f} s of it; {peer['iterations']} iterations); "
+          f"its setup before it (matrix, data, neighbours) {peer['setup_s']:.1f} s")
+    if "failed" in peer:
+        print(f"pyvrp: {peer['failed']}")
+        return
     print(f"memetic / pyvrp: {ours['makespan'] / peer['makespan']:.4f}")
     for name, r in (("memetic", ours), ("pyvrp", peer)):
         print(f"\n{name}:")
         print_parts(r["parts"], m * r["bound"])
     if big is None or big[0] <= n:
         return
-    size, limit = big
-    dense, scaled = peer_need_mb(size, peer)
-    free = available_mb()
-    if max(dense, scaled) > min(free, PEER_MAX_MB):
-        print(f"\n## peer at n = {size}: PyVRP not run: its dense matrices alone take "
-              f"{dense / 1024:.1f} GB, and its {peer['peak_mb']:.0f} MB peak at n = {peer['n']} "
-              f"scaled by n^2 is {scaled / 1024:.0f} GB; {free / 1024:.1f} GB are available "
-              f"(the target there is 2 GB; ours takes well under it, above)")
-        return
-    report_peer(size, m, limit, seed)
+    report_peer(big[0], m, big[1], seed, measured=peer)
 
 
 PEER_MAX_MB = 16384.0  # the most this benchmark lets the peer take
