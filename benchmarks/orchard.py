@@ -176,13 +176,14 @@ class NoPeerPlan(RuntimeError):
         self.stats = stats
 
 
-def _ms_matrix(mission, block: int = 512):  # type: ignore[no-untyped-def]
+def _ms_matrix(mission, pairs: int = 1 << 21):  # type: ignore[no-untyped-def]
     """Our symmetric cost (``Mission.cost_matrix``'s entries, by ``pair_costs``) in integer
     ms rounded up, (n + 1, n + 1) int64, built in row blocks of its upper triangle and
     mirrored (the cost is symmetric bit for bit): no float n x n matrix, no n x n copies."""
     from sprayplan.large.costs import pair_costs
 
     size = mission.n + 1
+    block = max(1, pairs // size)  # rows a block: its temporaries a few tens of MB
     ms = np.empty((size, size), dtype=np.int64)
     for r0 in range(0, size, block):
         r1 = min(size, r0 + block)
