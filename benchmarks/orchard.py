@@ -13,13 +13,16 @@ starts), which reports its peak resident memory (``ru_maxrss``). Per field size:
   of a Hilbert-curve tour, local search of the sorties, schedule) and the validation;
 - memetic at the time limit: its history of makespans, the final makespan, sorties and
   the gap to the lower bound (large/bound.py);
-- the peer (``--peer-n``): PyVRP (HGS, ``pip install -e '.[bench]'``) on the same field
-  as a CVRP with a duration limit (depot = base, capacity = tank in mL, fixed cost = swap,
-  integer ms costs rounded up = the same symmetric costs as ours), its routes assigned to
-  the drones by the same scheduler; PyVRP needs the dense n x n matrices, so it runs only
-  where they fit; memetic runs beside it at the same time limit. At the first size (--n,
-  --time) it runs too when its matrices, and its peak at --peer-n scaled by n^2, fit the
-  memory available; else the table says so.
+- the peer (``--peer-n``): PyVRP (pyvrp.solve's iterated local search with its defaults,
+  ``pip install -e '.[bench]'``) on the same field as a CVRP with a duration limit (depot
+  = base, capacity = tank in mL, fixed cost = swap, integer ms costs rounded up = the same
+  symmetric costs as ours), its routes assigned to the drones by the same scheduler; its
+  time limit counts from the start of its search, its setup (matrix, data, neighbours)
+  reported apart. PyVRP needs two dense n x n int64 matrices (and ours while it copies
+  them: 9 GB at n = 20,000), so it runs only where they fit the memory available and
+  PEER_MAX_MB; memetic runs beside it at the same time limit. At the first size (--n,
+  --time) it runs too when its matrices, and its peak at --peer-n scaled by n^2, fit;
+  else the table says so.
 
     python benchmarks/orchard.py [--n 20000] [--m 10] [--time 120] [--big 50000]
         [--big-time 60] [--peer-n 2000] [--peer-time 60] [--seed 0]
