@@ -17,6 +17,16 @@ def random_mission(rng: np.random.Generator, n: int, m: int, *, tau: float | Non
                          speed=float(rng.uniform(0.5, 3)), spray_time=spray, endurance=endurance)
 
 
+def frozen(a: np.ndarray) -> np.ndarray:
+    """``a`` as the solvers hand their matrices to the kernels: read-only (Mission's cost and
+    time matrices are). numba compiles a kernel once per argument type and a writable array
+    is another type, so a test passing one would compile the kernel, and every kernel it
+    calls, a second time."""
+    a = np.array(a, copy=True)
+    a.setflags(write=False)
+    return a
+
+
 def brute_force_split(cost: np.ndarray, tour: list[int], m: int, limit: float = np.inf) -> float:
     """Optimal min-max over every way to cut ``tour`` (node ids) into at most m pieces."""
     n = len(tour)

@@ -17,7 +17,7 @@ from .conftest import random_mission
 def brute_force_optimum(mission) -> float:
     """Min-max optimum: every order of the targets, each split exactly (the split is tested
     against brute force in test_split)."""
-    cost = np.array(mission.cost_matrix())
+    cost = mission.cost_matrix()
     limit = min((d.endurance or np.inf) for d in mission.drones)
     best = np.inf
     for perm in itertools.permutations(range(1, mission.n + 1)):

@@ -5,6 +5,7 @@ parsed back; the flown paths take exactly the plan's flight times."""
 from __future__ import annotations
 
 import json
+import os
 import socket
 import threading
 import xml.etree.ElementTree as ET
@@ -296,6 +297,8 @@ def test_example_script_runs(tmp_path: Path) -> None:
     data = tmp_path / "survey.csv"
     data.write_text(l93_csv(survey(15, seed=4)))
     env = {"PYTHONPATH": str(root / "src"), "PATH": "/usr/bin:/bin"}
+    if "NUMBA_CACHE_DIR" in os.environ:  # this run's compiled kernels (else compiled again)
+        env["NUMBA_CACHE_DIR"] = os.environ["NUMBA_CACHE_DIR"]
     run = subprocess.run([sys.executable, str(root / "examples" / "chablais_l93.py"), "--data",
                           str(data), "--out", str(tmp_path / "out")], capture_output=True,
                          text=True, env=env, timeout=300, check=False)

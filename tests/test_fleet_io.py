@@ -39,7 +39,8 @@ def _trees_csv(path, n=60, dose=True):
 def test_demo_with_a_preset_plans_several_sorties(tmp_path, capsys):
     code, out, err = run(["demo", "--n", "300", "--area", "6000", "--preset", "t40",
                           "--drones", "2", "--dose", "0.2", "--flow-rate", "12", "--reserve", "30",
-                          "--endurance", "150", "--out", tmp_path, "--no-progress"], capsys)
+                          "--endurance", "150", "--time-limit", "1", "--out", tmp_path,
+                          "--no-progress"], capsys)
     assert code == 0, err
     assert "battery" in out and "litres" in out and "swaps" in out
     plan = read_plan(tmp_path / "plan.json")
@@ -59,7 +60,7 @@ def test_plan_with_a_mixed_fleet_file_and_a_dose_column(tmp_path, capsys):
                      "  - {speed: 4, endurance: 60, tank: 1.0, name: small}\n"
                      "  - {preset: t20p, endurance: 90, count: 2}\n")
     code, _out, err = run(["plan", csv, "--base", "0,0,0", "--fleet", fleet, "--spray-time", "1",
-                          "--out", tmp_path / "o", "--no-progress"], capsys)
+                          "--time-limit", "1", "--out", tmp_path / "o", "--no-progress"], capsys)
     assert code == 0, err
     plan = read_plan(tmp_path / "o" / "plan.json")
     assert [d.name for d in plan.mission.drones] == ["small", "DJI Agras T20P", "DJI Agras T20P"]

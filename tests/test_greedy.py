@@ -17,7 +17,7 @@ def test_greedy_equals_the_optimal_split_of_its_order_on_50_tiny_instances():
         validate(result.plan)
         order = [t + 1 for t in result.stats["order"]]
         assert sorted(order) == list(range(1, n + 1))
-        best = brute_force_split(np.array(mission.cost_matrix()), order, m)
+        best = brute_force_split(mission.cost_matrix(), order, m)
         assert result.plan.metrics.makespan == pytest.approx(best, rel=1e-9)
         assert result.plan.lower_bound is not None
         assert result.plan.lower_bound <= result.plan.metrics.makespan + 1e-9

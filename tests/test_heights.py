@@ -17,6 +17,8 @@ from sprayplan.errors import InputError
 from sprayplan.heights import HeightModel
 from sprayplan.io import mission_from_dict, mission_to_dict
 
+from .conftest import frozen
+
 
 def orchard(rng: np.random.Generator, n: int, span: float = 40.0, *, drones: int = 2,
             speed: float = 3.0, model: HeightModel | None = None) -> Mission:
@@ -37,12 +39,13 @@ def test_transit_kernel_matches_its_twin(seed: int) -> None:
         tree_xy = np.round(tree_xy / 4) * 4
     tops = rng.uniform(0, 20, n)
     nodes = np.vstack([[[-3.0, 5.0]], tree_xy])  # node 0 the base, node k tree k - 1
+    nodes, tree_xy, tops = (frozen(a) for a in (nodes, tree_xy, tops))  # as LegGeometry's
     radius = float(rng.choice([0.0, 0.5, 3.0, 10.0]))
     grid = transit.grid_index(tree_xy, tops, radius)
     fast = transit.leg_obstacle_matrix(nodes, tree_xy, tops, radius, *grid)
     slow = reference_transit.leg_obstacle_matrix(nodes, tree_xy, tops, radius)
     np.testing.assert_array_equal(fast, slow)
-    ia, ib = np.nonzero(np.ones_like(fast, dtype=bool))
+    ia, ib = (np.ascontiguousarray(x) for x in np.nonzero(np.ones_like(fast, dtype=bool)))
     pairs = transit.leg_obstacles(ia, ib, nodes, tree_xy, tops, radius, *grid)
     np.testing.assert_array_equal(pairs, fast[ia, ib])
     # every leg that ends at a tree is at least as high as that tree

@@ -18,7 +18,7 @@ seeds = st.integers(0, 2**31 - 1)
 
 def _case(seed: int, n: int, m: int, k: int):
     rng = np.random.default_rng(seed)
-    cost = np.array(random_mission(rng, n, m).cost_matrix())
+    cost = random_mission(rng, n, m).cost_matrix()
     giant = rng.permutation(n).astype(np.int64) + 1
     cuts = np.sort(rng.integers(0, n + 1, size=m - 1))
     bounds = np.concatenate([[0], cuts, [n]]).astype(np.int64)

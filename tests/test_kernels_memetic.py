@@ -23,7 +23,7 @@ from sprayplan._kernels.split_fast import is_monotone, split_auto, split_bisect
 from sprayplan._kernels.tours import broken_pairs, nearest_neighbour, order_crossover, route_links
 from sprayplan.routing import neighbour_lists
 
-from .conftest import brute_force_split, random_mission
+from .conftest import brute_force_split, frozen, random_mission
 
 seeds = st.integers(0, 2**31 - 1)
 
@@ -32,7 +32,7 @@ seeds = st.integers(0, 2**31 - 1)
 @given(st.integers(1, 8), st.integers(1, 4), seeds, st.booleans())
 def test_bisection_split_is_optimal_and_matches_twin_and_dp(n, m, seed, limited):
     rng = np.random.default_rng(seed)
-    cost = np.array(random_mission(rng, n, m).cost_matrix())
+    cost = random_mission(rng, n, m).cost_matrix()
     tour = rng.permutation(n).astype(np.int64) + 1
     assert is_monotone(cost, tour)  # Euclidean costs plus spray terms are metric
     limit = float(np.quantile(cost[0, 1:] * 2.5, 0.7)) + 5 if limited else np.inf
@@ -59,7 +59,7 @@ def test_split_auto_falls_back_to_the_dp_on_non_metric_costs():
         cost = np.triu(c, 1) + np.triu(c, 1).T
         cost[0, 1:] = cost[1:, 0] = rng.uniform(0.1, 30, size=n)  # breaks monotonicity often
         tour = rng.permutation(n).astype(np.int64) + 1
-        value, _ = split_auto(cost, tour, m, np.inf)
+        value, _ = split_auto(frozen(cost), tour, m, np.inf)
         assert value == pytest.approx(brute_force_split(cost, list(tour), m), rel=1e-12)
 
 
@@ -79,7 +79,7 @@ def _searchable(n, m, seed, limited):  # type: ignore[no-untyped-def]
     """A random mission's cost matrix, a giant tour, an endurance limit (inf unless
     ``limited``), the tour's best split within it, 5-neighbour lists and a scan order."""
     rng = np.random.default_rng(seed)
-    cost = np.array(random_mission(rng, n, m).cost_matrix())
+    cost = random_mission(rng, n, m).cost_matrix()
     giant = rng.permutation(n).astype(np.int64) + 1
     limit = _feasible_limit(cost, giant, m, rng) if limited else np.inf
     value, bounds = split_auto(cost, giant, m, limit)
@@ -190,7 +190,7 @@ def test_order_crossover_matches_twin(n, seed):
 @given(st.integers(1, 20), st.integers(1, 4), seeds)
 def test_broken_pairs_matches_twin(n, m, seed):
     rng = np.random.default_rng(seed)
-    cost = np.zeros((n + 1, n + 1))
+    cost = frozen(np.zeros((n + 1, n + 1)))
 
     def solution():
         giant = rng.permutation(n).astype(np.int64) + 1
@@ -212,7 +212,7 @@ def test_broken_pairs_matches_twin(n, m, seed):
 @given(st.integers(1, 25), seeds)
 def test_nearest_neighbour_matches_twin(n, seed):
     rng = np.random.default_rng(seed)
-    cost = np.array(random_mission(rng, n, 1).cost_matrix())
+    cost = random_mission(rng, n, 1).cost_matrix()
     start = int(rng.integers(0, n + 1))
     assert list(nearest_neighbour(cost, start)) == ref.nearest_neighbour(cost, start)
 
@@ -221,7 +221,7 @@ def test_nearest_neighbour_matches_twin(n, seed):
 @given(st.integers(2, 25), st.integers(1, 5), seeds, st.booleans())
 def test_mtree_matches_twin(n, k, seed, twice):
     rng = np.random.default_rng(seed)
-    cost = np.array(random_mission(rng, n, 1).cost_matrix())
+    cost = random_mission(rng, n, 1).cost_matrix()
     pi = rng.normal(0, 1, size=n + 1)
     degree = np.zeros(n + 1, dtype=np.int64)
     k = 1 if not twice else min(k, n)

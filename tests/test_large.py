@@ -25,6 +25,8 @@ from sprayplan.large.solve import Sortied, _rebuild_all, linked, turn_model, wit
 from sprayplan.mission import Mission
 from sprayplan.sorties.schedule import assign, loads, lpt
 
+from .conftest import frozen
+
 MODELS = [
     ("paper", {}),
     ("paper", {"climb_speed": 1.5, "descent_speed": 2.5}),
@@ -99,8 +101,8 @@ def test_split_total_is_optimal_and_matches_its_twin(seed):
     n = 9
     tour = rng.permutation(n).astype(np.int64)
     legs = rng.uniform(1, 5, n - 1)
-    base = rng.uniform(3, 9, n)
-    dose = rng.uniform(0.1, 1.0, n)
+    base = frozen(rng.uniform(3, 9, n))  # read-only, as the solver's (sparse_costs.base)
+    dose = frozen(rng.uniform(0.1, 1.0, n))
     limit, tank, swap = float(rng.uniform(18, 30)), 2.0, float(rng.uniform(0, 6))
     value, starts = split_total(tour, legs, base, dose, limit, tank, swap, 1e-9)
     tv, ts = ref.split_total(tour.tolist(), legs, base, dose, limit, tank, swap, 1e-9)
@@ -118,7 +120,7 @@ def _turned_split_case(seed: int, heights: bool):
     rng = np.random.default_rng(seed)
     tour = rng.permutation(mis.n).astype(np.int64)
     legs = pair_costs(mis, 0, tour[:-1] + 1, tour[1:] + 1)
-    base = np.asarray(pair_costs(mis, 0, np.zeros(mis.n, dtype=np.int64), np.arange(1, mis.n + 1)))
+    base = frozen(pair_costs(mis, 0, np.zeros(mis.n, dtype=np.int64), np.arange(1, mis.n + 1)))
     turns = turn_model(mis)
     return mis, tour, legs, base, turns, tour_turns(tour, *turns)
 
@@ -162,7 +164,7 @@ def test_turn_terms_vanish_without_the_vehicle_model():
 
     rng = np.random.default_rng(3)
     tour = rng.permutation(9).astype(np.int64)
-    legs, base, dose = rng.uniform(1, 5, 8), rng.uniform(3, 9, 9), rng.uniform(0.1, 1.0, 9)
+    legs, base, dose = rng.uniform(1, 5, 8), frozen(rng.uniform(3, 9, 9)), frozen(rng.uniform(0.1, 1.0, 9))
     tt = tour_turns(tour, *NO_TURNS)
     assert all(not np.any(a) for a in tt)
     got = split_turned(tour, legs, base, dose, *tt, 25.0, 2.0, 3.0, 1e-9)
@@ -263,7 +265,7 @@ def test_ruin_and_recreate_keeps_every_target_once(seed):
     mis = field(50, 4 + seed, motion="vehicle", endurance=160.0)
     sol, args, _ = _solution(mis, 6, seed)
     out = np.empty(12, dtype=np.int64)
-    key = np.asarray(mis.flight_points[1:, 0], dtype=np.float64)
+    key = np.array(mis.flight_points[1:, 0], dtype=np.float64)  # C order, as the solver's keys
     removed, back = ruin_recreate(seed, 12, mis.n, *sol.arrays(), *args, out, key,
                                   float(seed % 3 - 1))
     assert removed == back > 0
@@ -572,7 +574,7 @@ def test_recut_of_a_window_gains_what_it_says(seed):
     sol, args, _ = _solution(mis, 30, seed)
     before = sol.objective(args.swap)
     routes = [r for r in range(len(sol.rwork)) if sol.rsize[r]]
-    key = np.asarray(mis.flight_points[1:, 0], dtype=np.float64)
+    key = np.array(mis.flight_points[1:, 0], dtype=np.float64)  # C order, as the solver's keys
     got = recut(sol, routes, key, sparse_costs(mis, 0, k=30), fleet_limits(mis), args.turns,
                 args.near, args.ncost)
     assert got is not None  # random sorties of three: cutting along x gains
@@ -595,7 +597,7 @@ def test_recut_of_part_of_the_field_times_its_turns_on_its_own_targets(seed):
     live = [r for r in range(len(sol.rwork)) if sol.rsize[r]]
     routes = live[: 2 * len(live) // 3]
     before = sol.objective(args.swap)
-    key = np.asarray(mis.flight_points[1:, 0], dtype=np.float64)
+    key = np.array(mis.flight_points[1:, 0], dtype=np.float64)  # C order, as the solver's keys
     got = recut(sol, routes, key, sparse_costs(mis, 0, k=30), fleet_limits(mis), args.turns,
                 args.near, args.ncost)
     assert got is not None

@@ -31,6 +31,7 @@ from sprayplan.solvers import MaxIterations
 from sprayplan.sorties.schedule_mixed import assign_mixed, mixed_loads, mixed_lpt
 from sprayplan.validate import validate
 
+from .conftest import frozen
 from .fleet_cases import brute_force_fleet, tiny_fleet_mission
 
 
@@ -366,7 +367,7 @@ def test_a_parts_split_is_optimal_by_the_flown_times(seed):
         pairs = np.asarray([(x, y) for s in sorties for x, y in zip(s[:-1], s[1:])],
                            dtype=np.int64).reshape(-1, 2)
         near, ncost, base = _local(sc, ids, pairs)
-        part = Part(kd, ids, near, ncost, base, dose[ids], kd.limit,
+        part = Part(kd, ids, near, ncost, base, frozen(dose[ids]), kd.limit,
                     linked(len(ids), sorties, 2), part_turns(mis, kd, ids))
         _rebuild(part)
         for r, s in enumerate(got.sorties):

@@ -25,7 +25,7 @@ from .conftest import random_mission
 
 def _case(seed: int, n: int, m: int):  # type: ignore[no-untyped-def]
     rng = np.random.default_rng(seed)
-    cost = np.array(random_mission(rng, n, m).cost_matrix())
+    cost = random_mission(rng, n, m).cost_matrix()
     giant = rng.permutation(n).astype(np.int64) + 1
     bounds = np.concatenate([[0], np.sort(rng.integers(0, n + 1, size=m - 1)), [n]])
     arrays = load_routes(cost, giant, bounds.astype(np.int64), m)

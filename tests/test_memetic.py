@@ -26,7 +26,7 @@ from .conftest import random_mission
 
 
 def optimum(mission) -> float:
-    cost = np.array(mission.cost_matrix())
+    cost = mission.cost_matrix()
     limit = min((d.endurance or np.inf) for d in mission.drones)
     best = np.inf
     for perm in itertools.permutations(range(1, mission.n + 1)):
@@ -155,7 +155,7 @@ def test_params_are_checked_and_neighbour_lists_are_nearest_first():
     with pytest.raises(ValueError, match="kick_again_within"):
         Params(kick_again_within=-1.0)
     rng = np.random.default_rng(0)
-    cost = np.array(random_mission(rng, 30, 2).cost_matrix())
+    cost = random_mission(rng, 30, 2).cost_matrix()
     neigh = neighbour_lists(cost, 6)
     for u in range(1, 31):
         row = cost[u, 1:].copy()

@@ -54,7 +54,7 @@ def test_tsp_phase_only_returns_better_solutions_of_the_same_targets():
 @given(st.integers(2, 30), st.integers(1, 4), st.integers(0, 2**31 - 1), st.booleans())
 def test_local_search_near_the_change_matches_its_twin(n, m, seed, limited):
     rng = np.random.default_rng(seed)
-    cost = np.array(random_mission(rng, n, m).cost_matrix())
+    cost = random_mission(rng, n, m).cost_matrix()
     giant = rng.permutation(n).astype(np.int64) + 1
     limit = _feasible_limit(cost, giant, m, rng) if limited else np.inf
     _value, bounds = split_auto(cost, giant, m, limit)

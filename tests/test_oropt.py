@@ -33,7 +33,7 @@ def _arrays(cost, giant, m, rng):
 @given(st.integers(3, 25), st.integers(1, 3), st.integers(1, 30), st.integers(2, 8), seeds)
 def test_or_opt_matches_its_twin_and_keeps_the_bookkeeping(n, m, maxlen, k, seed):
     rng = np.random.default_rng(seed)
-    cost = np.array(random_mission(rng, n, m).cost_matrix())
+    cost = random_mission(rng, n, m).cost_matrix()
     giant = rng.permutation(n).astype(np.int64) + 1
     routes, lens, pre, rcost, route_of, pos = _arrays(cost, giant, m, rng)
     neigh = neighbour_lists(cost, k)
@@ -66,7 +66,7 @@ def test_or_opt_matches_its_twin_and_keeps_the_bookkeeping(n, m, maxlen, k, seed
 @given(st.integers(3, 12), seeds)
 def test_with_every_neighbour_no_segment_move_improves_the_result(n, seed):
     rng = np.random.default_rng(seed)
-    cost = np.array(random_mission(rng, n, 1).cost_matrix())
+    cost = random_mission(rng, n, 1).cost_matrix()
     giant = rng.permutation(n).astype(np.int64) + 1
     routes, lens, pre, rcost, route_of, pos = _arrays(cost, giant, 1, rng)
     flags = np.zeros(n + 1, dtype=np.bool_)
@@ -101,7 +101,7 @@ def test_single_route_reaches_the_brute_force_tsp_optimum():
     for case in range(12):
         n = int(rng.integers(4, 9))
         mission = random_mission(rng, n, 1)
-        cost = np.array(mission.cost_matrix())
+        cost = mission.cost_matrix()
         result = solve(mission, "memetic", stop=MaxIterations(30), seed=case,
                        params=Params(kick_after=1))
         validate(result.plan)

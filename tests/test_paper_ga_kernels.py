@@ -7,11 +7,13 @@ import numpy as np
 from sprayplan._kernels import paper_ga
 from sprayplan._kernels import reference_paper_ga as ref
 
+from .conftest import frozen
+
 
 def _instance(rng: np.random.Generator, n: int) -> np.ndarray:
     pts = rng.uniform(0, 10, size=(n + 1, 3))
     cost = np.sqrt(((pts[:, None] - pts[None]) ** 2).sum(-1))
-    return cost + rng.uniform(0, 2, size=n + 1)[None, :] * (np.arange(n + 1) > 0)
+    return frozen(cost + rng.uniform(0, 2, size=n + 1)[None, :] * (np.arange(n + 1) > 0))
 
 
 def test_mtsp_ga_matches_its_twin():

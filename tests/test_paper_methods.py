@@ -51,7 +51,7 @@ def subset_tsp(cost: np.ndarray, n: int) -> np.ndarray:
 def brute_minmax(mission: Mission) -> float:
     """Optimal makespan over all assignments into <= m single-sortie routes and all orders."""
     n, m = mission.n, mission.m
-    cost = np.array(mission.cost_matrix())
+    cost = mission.cost_matrix()
     limit = conventional.endurance_limit(mission)
     tsp = subset_tsp(cost, n)
     tsp[tsp > limit * (1 + 1e-12)] = math.inf
@@ -73,7 +73,7 @@ def brute_minmax(mission: Mission) -> float:
 def brute_sectors(mission: Mission) -> float:
     """Optimal makespan over every sector split (cut points in angular order), exact tours."""
     fn = fan(mission)
-    cost = np.array(mission.cost_matrix())
+    cost = mission.cost_matrix()
     tsp = subset_tsp(cost, mission.n)
     limit = conventional.endurance_limit(mission)
     cuts = fn.cuts.tolist()
@@ -223,7 +223,7 @@ def test_hierarchical_treats_over_endurance_sectors_as_infeasible():
     limit = 27.0
     mission = Mission.build([0, 0, 0], targets, drones=2, endurance=limit)
     fn = fan(mission)
-    tsp = subset_tsp(np.array(mission.cost_matrix()), 4)
+    tsp = subset_tsp(mission.cost_matrix(), 4)
     equal = sectors_of(fn, np.full(2, fn.span / 2))
     assert max(tsp[sum(1 << int(t) for t in fn.order[a:b])] for a, b in equal) > limit
     for outer in ("cobyla", "nelder-mead", "exact"):

@@ -12,6 +12,8 @@ from hypothesis import strategies as st
 from sprayplan._kernels import reference_route_tsp as ref
 from sprayplan._kernels.route_tsp import near_lists, sub_matrix, tour_cost, tsp_ils
 
+from .conftest import frozen
+
 seeds = st.integers(0, 2**31 - 1)
 
 
@@ -64,7 +66,7 @@ def test_kicks_reach_the_brute_force_optimum_on_tiny_tours():
 
 def test_sub_matrix_and_near_lists():
     rng = np.random.default_rng(3)
-    cost = _points(rng, 12)
+    cost = frozen(_points(rng, 12))  # the mission's matrix, as the solver's
     nodes = np.array([0, 5, 2, 9, 11], dtype=np.int64)
     d = sub_matrix(cost, nodes)
     assert np.array_equal(d, cost[np.ix_(nodes, nodes)])

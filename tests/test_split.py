@@ -25,7 +25,7 @@ def _value_of(cost, tour, bounds):
 def test_split_is_optimal_and_matches_its_twin(n, m, seed, limited):
     rng = np.random.default_rng(seed)
     mission = random_mission(rng, n, m)
-    cost = np.array(mission.cost_matrix())
+    cost = mission.cost_matrix()
     tour = list(rng.permutation(n) + 1)
     limit = float(np.quantile(cost[0, 1:] * 2.5, 0.7)) + 5 if limited else np.inf
     value, bounds = split_minmax(cost, np.asarray(tour, dtype=np.int64), m, limit)

@@ -40,6 +40,7 @@ def open_start_case(rng: np.random.Generator, base_cost: np.ndarray, a: int) -> 
         row = rng.uniform(0, 2) + base_cost[int(rng.integers(0, n + 1))]
         cost[n + 1 + r, : n + 1] = cost[: n + 1, n + 1 + r] = row
         cost[n + 1 + r, n + 1 + r] = 0.0
+    cost.setflags(write=False)  # read-only, as the re-planner's (one compiled signature)
     perm = rng.permutation(n) + 1
     cuts = np.sort(rng.integers(0, n + 1, size=a - 1))
     tours = [list(map(int, t)) for t in np.split(perm, cuts)]

@@ -16,6 +16,7 @@ from collections.abc import Callable
 
 import numpy as np
 
+from ._kernels import frozen
 from ._kernels.mtree import mtree_value
 from ._kernels.tours import nearest_neighbour
 from .mission import Mission
@@ -55,7 +56,7 @@ def _least(mission: Mission, kind: str) -> np.ndarray:
                        else mission.lower_cost_matrix(k))
         out = t if out is None else np.minimum(out, t)
     assert out is not None
-    return out
+    return frozen(out)  # fresh or the mission's own: read-only either way (one signature)
 
 
 def spanning_tree_bound(mission: Mission) -> float:

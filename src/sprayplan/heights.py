@@ -31,7 +31,7 @@ from typing import Any
 
 import numpy as np
 
-from ._kernels import transit
+from ._kernels import frozen, transit
 from .errors import InputError
 
 DEFAULT_SPRAY_HEIGHT = 2.5
@@ -98,9 +98,10 @@ class LegGeometry:
         self.model = model
         spray = crowns + np.array([0.0, 0.0, model.spray_height])
         self.nodes = np.ascontiguousarray(np.vstack([base[None, :], spray]))
-        self.node_xy = np.ascontiguousarray(self.nodes[:, :2])
-        self.tree_xy = np.ascontiguousarray(crowns[:, :2])
-        self.tree_top = np.ascontiguousarray(crowns[:, 2])
+        # read-only, whatever the inputs' flags: the kernels compile once (``frozen``)
+        self.node_xy = frozen(np.array(self.nodes[:, :2], order="C"))
+        self.tree_xy = frozen(np.array(crowns[:, :2], order="C"))
+        self.tree_top = frozen(np.array(crowns[:, 2], order="C"))
         self.grid = transit.grid_index(self.tree_xy, self.tree_top, model.corridor)
         self._matrix: np.ndarray | None = None
 

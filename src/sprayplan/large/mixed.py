@@ -39,6 +39,7 @@ from typing import Any
 
 import numpy as np
 
+from .._kernels import frozen
 from .._kernels.split_routes import fewest_routes
 from .._kernels.split_sparse import split_turned, tour_turns
 from ..errors import InfeasibleError
@@ -163,9 +164,9 @@ def _local(sc: SparseCosts, ids: np.ndarray, pairs: np.ndarray
         rows, cols = np.nonzero(extra >= 0)
         if rows.size:
             cost[rows, cols] = sc.legs(ids[rows], ids[extra[rows, cols]])
-    return (np.ascontiguousarray(np.concatenate([near, extra], axis=1)),
-            np.ascontiguousarray(np.concatenate([ncost, cost], axis=1)),
-            np.ascontiguousarray(np.asarray(sc.base)[ids]))
+    return (frozen(np.ascontiguousarray(np.concatenate([near, extra], axis=1))),
+            frozen(np.ascontiguousarray(np.concatenate([ncost, cost], axis=1))),
+            frozen(np.ascontiguousarray(np.asarray(sc.base)[ids])))
 
 
 def part_turns(mission: Mission, kd: DroneType, ids: np.ndarray) -> Turns:
@@ -178,7 +179,7 @@ def part_turns(mission: Mission, kd: DroneType, ids: np.ndarray) -> Turns:
     if delay == 0.0:
         return NO_TURNS
     ids = np.asarray(ids, dtype=np.int64)
-    return np.ascontiguousarray(np.concatenate([xy[ids], xy[-1:]])), delay, home
+    return frozen(np.ascontiguousarray(np.concatenate([xy[ids], xy[-1:]]))), delay, home
 
 
 def _legs(sc: SparseCosts, tour: np.ndarray) -> np.ndarray:
@@ -372,7 +373,7 @@ def _part(sc: SparseCosts, kd: DroneType, ids: np.ndarray, chunks: list[np.ndarr
     pairs = np.asarray([(a, b) for s in sorties for a, b in zip(s[:-1], s[1:])],
                        dtype=np.int64).reshape(-1, 2)
     near, ncost, base = _local(sc, ids, pairs)
-    dose = np.ascontiguousarray(np.asarray(sc.mission.dose, dtype=np.float64)[ids])
+    dose = frozen(np.ascontiguousarray(np.asarray(sc.mission.dose, dtype=np.float64)[ids]))
     spare = len(kd.drones) - len(sorties) if single else max(8, len(sorties) // 10)
     sol = linked(len(ids), sorties, max(0, spare))
     part = Part(kd, ids, near, ncost, base, dose, limit, sol, part_turns(sc.mission, kd, ids))
@@ -675,7 +676,7 @@ def balanced_types(mission: Mission, kinds: list[DroneType], costs: list[SparseC
         near, ncost = with_legs(sc, pairs)
         mine = np.zeros(n, dtype=bool)
         mine[[u for x in sorties for u in x]] = True
-        near = np.ascontiguousarray(np.where(mine[np.maximum(near, 0)] & (near >= 0), near, -1))
+        near = frozen(np.ascontiguousarray(np.where(mine[np.maximum(near, 0)] & (near >= 0), near, -1)))
         turns = turn_model(mission, kd.rep)
         base = np.asarray(sc.base)
         sol = linked(n, sorties, 0)

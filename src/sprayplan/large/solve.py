@@ -29,7 +29,7 @@ from typing import Any
 
 import numpy as np
 
-from .._kernels import cvrp
+from .._kernels import cvrp, frozen
 from .._kernels.split_sparse import split_turned, tour_turns
 from ..errors import InfeasibleError
 from ..mission import Mission
@@ -53,7 +53,7 @@ SCHEDULE_EVERY = 50  # iterations between schedules of an improved solution
 
 
 Turns = tuple[np.ndarray, float, float]
-NO_TURNS = (np.zeros((1, 2)), 0.0, 0.0)  # the kernels' turn arguments without turn terms
+NO_TURNS = (frozen(np.zeros((1, 2))), 0.0, 0.0)  # the kernels' turn arguments without turn terms
 
 
 def turn_model(mission: Mission, drone: int = 0) -> Turns:
@@ -65,7 +65,7 @@ def turn_model(mission: Mission, drone: int = 0) -> Turns:
         return NO_TURNS
     assert d.vehicle is not None
     pts = np.asarray(mission.flight_points, dtype=np.float64)
-    xy = np.ascontiguousarray(np.concatenate([pts[1:, :2], pts[:1, :2]]))
+    xy = frozen(np.ascontiguousarray(np.concatenate([pts[1:, :2], pts[:1, :2]])))
     return xy, float(d.vehicle.SPRAYPLAN_TURN_DELAY), 0.0 if mission.heights is None else 1.0
 
 
@@ -179,8 +179,8 @@ def with_legs(sc: SparseCosts, pairs: np.ndarray) -> tuple[np.ndarray, np.ndarra
     rows, cols = np.nonzero(extra >= 0)
     if rows.size:
         cost[rows, cols] = sc.legs(rows, extra[rows, cols])
-    return (np.ascontiguousarray(np.concatenate([near, extra], axis=1)),
-            np.ascontiguousarray(np.concatenate([np.asarray(sc.cost), cost], axis=1)))
+    return (frozen(np.ascontiguousarray(np.concatenate([near, extra], axis=1))),
+            frozen(np.ascontiguousarray(np.concatenate([np.asarray(sc.cost), cost], axis=1))))
 
 
 @dataclass(frozen=True)

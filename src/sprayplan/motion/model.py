@@ -12,7 +12,7 @@ import math
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from .._kernels import legs
+from .._kernels import frozen, legs
 from .params import VehicleParams
 from .profile import Array, Limits, _corner_table, path_time, segment_phases, transit_time
 
@@ -127,14 +127,15 @@ def leg_time(params: VehicleParams, speed: ArrayLike | None, horizontal: ArrayLi
 
 
 def _flat(a: Array, shape: tuple[int, ...]) -> Array:
-    # one value shared by every leg stays one value (the kernels read it for all)
+    # one value shared by every leg stays one value (the kernels read it for all); always
+    # a read-only view (``frozen``: the kernels compile once, whatever the inputs' flags)
     if a.size == 1:
-        return a.reshape(1)
-    return np.ascontiguousarray(np.broadcast_to(a, shape)).reshape(-1)
+        return frozen(a.reshape(1))
+    return frozen(np.ascontiguousarray(np.broadcast_to(a, shape)).reshape(-1))
 
 
 def _pick(a: Array, sel: NDArray[np.int64]) -> Array:
-    return a if a.size == 1 else a[sel]
+    return a if a.size == 1 else frozen(a[sel])
 
 
 def _transit_legs(params: VehicleParams, lim: Limits, klim: Array, speed: float, h: Array,

@@ -153,7 +153,8 @@ class _Problem:
             cost[i, : p + 1] = crow
             cost[: p + 1, i] = crow
             cost[i, i] = 0.0
-        self.cost = np.ascontiguousarray(cost)
+        cost.setflags(write=False)  # as the mission's matrices: the kernels compile once for both
+        self.cost = cost
         self.allowed = allowed  # (a, p + 1) bool: drone r may serve compact node x
         k = min(16, max(p - 1, 0))
         neigh = np.zeros((size, k), dtype=np.int64)

@@ -10,6 +10,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from .._kernels import frozen
 from .._kernels.sorties import split_sorties
 from ..mission import Mission
 
@@ -45,7 +46,7 @@ def return_slack(cost: np.ndarray) -> float:
 
 def fleet_arrays(mission: Mission) -> FleetArrays:
     reps, cls = mission.motion_classes()
-    costs = np.ascontiguousarray(np.stack([np.asarray(mission.cost_matrix(k)) for k in reps]))
+    costs = frozen(np.ascontiguousarray(np.stack([np.asarray(mission.cost_matrix(k)) for k in reps])))
     d = mission.drones
     return FleetArrays(
         costs=costs,
