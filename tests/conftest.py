@@ -1,6 +1,8 @@
 from __future__ import annotations
 
 import itertools
+import os
+import sys
 
 import numpy as np
 import pytest
@@ -49,3 +51,50 @@ def brute_force_split(cost: np.ndarray, tour: list[int], m: int, limit: float = 
 @pytest.fixture
 def rng() -> np.random.Generator:
     return np.random.default_rng(12345)
+
+
+def _kernel_signatures() -> dict[str, list[tuple]]:
+    """Every compiled signature of every loaded sprayplan kernel (numba dispatcher)."""
+    from numba.core.registry import CPUDispatcher
+
+    out = {}
+    for name, mod in list(sys.modules.items()):
+        if not name.startswith("sprayplan._kernels") or mod is None:
+            continue
+        for attr, obj in vars(mod).items():
+            if isinstance(obj, CPUDispatcher) and obj.py_func.__module__ == name and obj.signatures:
+                out[f"{name.rsplit('.', 1)[-1]}.{attr}"] = list(obj.signatures)
+    return out
+
+
+def pytest_terminal_summary(terminalreporter) -> None:  # type: ignore[no-untyped-def]
+    """With SPRAYPLAN_COMPILES=1: the kernels compiled for more than one signature in this
+    process whose signatures differ only in their arrays' flags (read-only or layout): each
+    such pair is a second compilation a test (or a caller) could spare by passing arrays as
+    the solvers do (``frozen``). Literal specialisations (numba's own) are not counted."""
+    if not os.environ.get("SPRAYPLAN_COMPILES"):
+        return
+    from numba import types
+
+    def plain(t):  # type: ignore[no-untyped-def]
+        if isinstance(t, types.Array):
+            return ("array", str(t.dtype), t.ndim)
+        if isinstance(t, types.Literal):
+            return ("literal", str(types.unliteral(t)), repr(t.literal_value))
+        return str(t)
+
+    sigs = _kernel_signatures()
+    twice = {}
+    for k, v in sigs.items():
+        groups: dict[tuple, int] = {}
+        for sig in v:
+            key = tuple(plain(t) for t in sig)
+            groups[key] = groups.get(key, 0) + 1
+        extra = sum(c - 1 for c in groups.values())
+        if extra:
+            twice[k] = extra
+    write = terminalreporter.write_line
+    write(f"numba: {sum(map(len, sigs.values()))} signatures of {len(sigs)} kernels compiled or "
+          f"loaded; {sum(twice.values())} more than once for array flags alone")
+    for k, c in sorted(twice.items(), key=lambda kv: -kv[1]):
+        write(f"  {k}: {len(sigs[k])} signatures, {c} for flags alone")
