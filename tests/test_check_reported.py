@@ -123,11 +123,12 @@ def shaped():  # type: ignore[no-untyped-def]
     return plan_for(field(n=8, heights=True, motion="vehicle"))
 
 
-def _stopped_in_the_climb(h, k: int, legs: list[float]):  # type: ignore[no-untyped-def]
+def _stopped_in_the_climb(h, k: int, legs: list[float], at=None):  # type: ignore[no-untyped-def]
     """Drone k's history up to its first leg between two trees, stopped in that leg's climb
-    above the tree it left, held 1 s; then from rest ``legs[0]`` seconds on to the next tree
-    or, with two figures, ``legs[0]`` seconds 1 m higher up (stopped again, held 1 s), then
-    ``legs[1]`` seconds on to the tree; it failed there. Also the two rest points."""
+    above the tree it left (or at ``at(shape)``, a point on the leg's shape), held 1 s; then
+    from rest ``legs[0]`` seconds on to the next tree or, with two figures, ``legs[0]``
+    seconds 1 m higher up (stopped again, held 1 s), then ``legs[1]`` seconds on to the
+    tree; it failed there. Also the two rest points."""
     segs = list(h.segments[k])
     i = next(j for j, s in enumerate(segs) if s.kind == "fly" and s.node0 and s.node1)
     s = segs[i]
@@ -135,7 +136,7 @@ def _stopped_in_the_climb(h, k: int, legs: list[float]):  # type: ignore[no-unty
     shape = h.plan.mission.legs.path(a, b)
     assert len(shape) == 4 and shape[1][2] - shape[0][2] > 1.5  # a climb, level, descent
     d = h.plan.mission.drones[k]
-    rests = [shape[0] + np.array([0.0, 0.0, 0.5])]
+    rests = [shape[0] + np.array([0.0, 0.0, 0.5]) if at is None else at(shape)]
     if len(legs) == 2:
         rests.append(rests[0] + np.array([0.0, 0.0, 1.0]))
     t, bat = s.t0, s.battery0
@@ -184,3 +185,32 @@ def test_a_leg_from_a_hold_flies_the_rest_of_its_legs_shape(shaped) -> None:  # 
     on = sum(float(d.travel_time(way[q - 1], way[q])) for q in range(1, len(way)))
     assert errors([up + 0.1, on]) == []
     assert any("flight from rest takes" in v for v in errors([0.5 * up, on]))
+
+
+def test_a_hold_by_a_corner_of_its_leg_is_timed_on_either_part(shaped) -> None:  # type: ignore[no-untyped-def]
+    """Stopped a report's resolution (``AIR_POINT_EPS``) from the corner between its leg's
+    level part and the descent (hold-mode campaign scenario 83: 2 cm short of it, on the
+    level part, its corner's item not yet reached), the point lies on both parts: the
+    vehicle flies on to the corner and down (the level part's reading), or, had it turned
+    the corner, straight down (the descent's). Either is a flight from rest there; the
+    checker took the descent's alone and rejected the emulator's 0.993 s for 0.989 s.
+    Quicker than the straight line, or slower than the way by the corner, stays an error."""
+    h = simulate(shaped)
+    d = shaped.mission.drones[0]
+    seg = next(s for s in h.segments[0] if s.kind == "fly" and s.node0 and s.node1)
+    shape = shaped.mission.legs.path(int(seg.node0), int(seg.node1))
+    corner, tree = shape[2], shape[3]
+    level = (corner - shape[1]) / np.linalg.norm(corner - shape[1])
+    for rest in (corner - 0.02 * level, corner - np.array([0.0, 0.0, 0.03])):  # short; past
+        def errors(leg: float, rest: np.ndarray = rest) -> list[str]:
+            rep = check_history(_stopped_in_the_climb(h, 0, [leg], lambda _: rest)[0],
+                                tol=1e-3)
+            return [v for v in rep.violations if "drone 0 segment" in v]
+
+        by_corner = float(d.travel_time(rest, corner) + d.travel_time(corner, tree))
+        straight = float(d.travel_time(rest, tree))
+        assert by_corner > straight + 0.002
+        assert errors(by_corner) == [], rest
+        assert errors(straight) == [], rest
+        assert any("the leg takes" in v for v in errors(straight - 0.01)), rest
+        assert any("the leg takes" in v for v in errors(by_corner + 0.01)), rest

@@ -423,3 +423,70 @@ def test_a_retried_re_plan_counts_each_stall_once(
     mc.replan("drone 2 failed")
     assert mc.latencies == [1.0, 1.0] and sum(mc.latencies) == wall[0]
     assert not mc._replanning and not mc._pending
+
+
+def test_a_stop_short_of_a_corner_flies_on_by_it_and_passes_the_checker(plan: Plan) -> None:
+    """Hold-mode campaign scenario 83: the BRAKE came 2 cm before the corner where a leg's
+    level part meets the descent to its tree (closer than ``BRAKE_SHORT``: it stops where it
+    is), its corner's item not yet reached. Resumed, the emulator flies on to that corner
+    and down, from rest, each part in its ``travel_time``: a valid flight, the level part's
+    reading of a point that also lies, to a report's resolution (``AIR_POINT_EPS``), on the
+    descent. The history checker took the descent's reading alone (the straight line down
+    from the hold point, 4 ms quicker) and rejected the flight."""
+    from types import SimpleNamespace
+
+    from sprayplan.export.items import ExportOptions
+    from sprayplan.live.emulator import BRAKE_SHORT, EmulatedVehicle
+    from sprayplan.live.sorties import base_sortie
+    from sprayplan.sim import check_history, simulate
+
+    from .test_check_reported import _stopped_in_the_climb
+
+    m = plan.mission
+    fp = np.asarray(m.flight_points, dtype=np.float64)
+    up = base_sortie(m, 0, list(plan.routes[0].sorties[0]), ExportOptions())
+    v = EmulatedVehicle(m, 0, 9, ScaledClock(1.0))
+    v.conn.close()
+    v.conn = SimpleNamespace(mav=_Quiet())
+    v.items = [SimpleNamespace(**{**it, "z": float(np.float32(it["z"]))}) for it in up.items]
+    reached: dict[int, float] = {}
+    orig = v._reached
+    v._reached = lambda t, seq: (reached.setdefault(seq, t), orig(t, seq))  # type: ignore[method-assign]
+    v.armed = True
+    v.set_mode(0.0, AUTO)
+    t = 0.0
+    while not (v.leg is not None and v.leg.seqs[-1] in up.arrive[1:]):  # the first leg between trees
+        t += STEP
+        v._advance_to(t)
+    lg = v.leg
+    seq = int(lg.seqs[-1])  # type: ignore[arg-type]
+    a, b = up.targets[0] + 1, up.targets[1] + 1
+    shape = m.legs.path(a, b)  # type: ignore[union-attr]
+    assert len(lg.p) == 4 and len(shape) == 4  # a climb, the level part, the descent
+    speed = np.linalg.norm(lg.p[2] - lg.p[1]) / (lg.t[2] - lg.t[1])
+    t = lg.t[2] - 0.02 / speed  # 2 cm short of the corner above the tree
+    v._advance_to(t)
+    assert np.linalg.norm(lg.p[2] - v.pos) < BRAKE_SHORT
+    v.set_mode(t, BRAKE)
+    assert v.leg is None and v.braking is None  # at rest where it was
+    rest = v.pos.copy()
+    corner = shape[2]
+    assert 0.01 < np.linalg.norm(rest - corner) < 0.03
+    t += 1.0
+    v._advance_to(t)
+    v.set_mode(t, AUTO)
+    t0 = t
+    while seq not in reached:
+        t += STEP
+        v._advance_to(t)
+    got = reached[seq] - t0
+    d = m.drones[0]
+    by_corner = float(d.travel_time(rest, corner) + d.travel_time(corner, fp[b]))
+    assert got == pytest.approx(by_corner, abs=1e-4)  # on to the corner, then down
+    assert got > float(d.travel_time(rest, fp[b])) + 0.002  # not the straight line down
+
+    h = simulate(plan)
+    first = next(s for s in h.segments[0] if s.kind == "fly" and s.node0 and s.node1)
+    assert (first.node0, first.node1) == (a, b)
+    rep = check_history(_stopped_in_the_climb(h, 0, [got], lambda _: rest)[0], tol=1e-3)
+    assert [x for x in rep.violations if "drone 0 segment" in x] == []

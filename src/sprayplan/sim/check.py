@@ -21,7 +21,9 @@ Guarantees checked:
   by that stop ended no further from either end of its leg than the whole leg takes; the
   leg after the hold, from rest at that point, flies the rest of its leg's shape
   (``Mission.legs``: climb, level part, descent) from there, each part in its
-  ``travel_time`` (off that shape: no sooner than the straight flight time; straight legs:
+  ``travel_time`` (a hold point within ``AIR_POINT_EPS`` of a corner is on both parts
+  there, short of the corner or past it: between the two times; off that shape: no sooner
+  than the straight flight time; straight legs:
   the straight flight time; from a report
   within ``AIR_POINT_EPS`` of its node, the node itself: at most that); cut again, it is
   no further from rest than the straight flight time allows;
@@ -284,8 +286,8 @@ def _check_leg(h: History, k: int, i: int, fp: np.ndarray, tol: float, out: list
                 want = got  # from a report that close to the node: the node, or on the way
             elif rest and mission.legs is not None:  # on along its leg's shape from there
                 along = _rest_of_leg(h, k, i, fp)
-                if along is not None:
-                    want = along
+                if along is not None:  # by a corner: on either part, so between the two
+                    want = min(max(got, along[0]), along[1])
                 elif got >= want - tol * max(1.0, want):
                     want = got  # off its leg's shape: no sooner than the straight line
             if not rest and (mission.heights is not None or mission.motion == "vehicle"):
@@ -326,12 +328,15 @@ def _check_leg(h: History, k: int, i: int, fp: np.ndarray, tol: float, out: list
                    "of straight flight from its start")
 
 
-def _rest_of_leg(h: History, k: int, i: int, fp: np.ndarray) -> float | None:
+def _rest_of_leg(h: History, k: int, i: int, fp: np.ndarray) -> tuple[float, float] | None:
     """Seconds of drone k's segment i, a flight from rest where it held to its node, along
     the rest of the leg it was stopped on: the mission's shape of that leg (climb, level
     part, descent; ``Mission.legs``) from the corner after the hold point, each part at the
-    drone's ``travel_time``. None when the hold point is not on the shape of the leg from
-    the node it last left (a transit the export raised over a crown)."""
+    drone's ``travel_time``, as (least, most) over the parts the hold point lies on: a
+    point within ``AIR_POINT_EPS`` of a corner (a report's resolution) is on both parts
+    there, short of the corner (on to it, then the next part) or past it (on along the
+    next part). None when the hold point is not on the shape of the leg from the node it
+    last left (a transit the export raised over a crown)."""
     mission = h.plan.mission
     shapes = mission.legs
     segs = h.segments[k]
@@ -348,18 +353,17 @@ def _rest_of_leg(h: History, k: int, i: int, fp: np.ndarray) -> float | None:
         return None
     pts = shapes.path(origin, s.node1)
     p = np.asarray(s.p0, dtype=np.float64)
-    on = None
-    for q in range(1, len(pts)):  # the last part of the shape the point is on
+    d = mission.drones[k]
+    times = []
+    for q in range(1, len(pts)):  # each part of the shape the point is on
         a, b = pts[q - 1], pts[q]
         ab = b - a
         lam = float(np.clip(np.dot(p - a, ab) / max(float(np.dot(ab, ab)), 1e-18), 0.0, 1.0))
         if np.linalg.norm(a + lam * ab - p) <= AIR_POINT_EPS:
-            on = q
-    if on is None:
-        return None
-    d = mission.drones[k]
-    way = [p, *pts[on:-1], fp[s.node1]]
-    return float(sum(float(d.travel_time(way[q - 1], way[q])) for q in range(1, len(way))))
+            way = [p, *pts[q:-1], fp[s.node1]]
+            times.append(float(sum(float(d.travel_time(way[r - 1], way[r]))
+                                   for r in range(1, len(way)))))
+    return (min(times), max(times)) if times else None
 
 
 def _reported_straight(d: Drone, p0: np.ndarray, p1: np.ndarray) -> float:
