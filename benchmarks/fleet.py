@@ -10,7 +10,8 @@ For m = 2..4 drones it compares, side by side in one run:
   ``large.SORTIES_N`` trees memetic plans these missions on the sparse large-field path
   (target moves between sorties), and "memetic dense" is its dense search on the same
   mission, for comparison;
-- PyVRP (HGS, with the bench extra: ``pip install -e '.[bench]'``) on the same mission,
+- PyVRP (0.14: its iterated local search; the row label says HGS, its earlier
+  algorithm; with the bench extra: ``pip install -e '.[bench]'``) on the same mission,
   as benchmarks/orchard.py runs it (its routes are sorties, scheduled on the drones);
 - the lower bound (bounds.py: MST work, sorties needed, forced swaps; the radial sorties
   bound of large/bound.py), and memetic's plan beside it in the same parts
