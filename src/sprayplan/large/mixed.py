@@ -69,9 +69,9 @@ from .solve import (
     turn_model,
     with_legs,
 )
-from .strips import strip_order
+from .strips import Rows, rows_of, strip_order
 from .type_moves import type_moves
-from .windows import Rows, recut_window, rows_of
+from .windows import recut_window
 
 WAYS = (0, 1, 2)  # a part's orders its split tries (``best_split``)
 SHARE_ROUNDS = 6  # rounds of part sizes towards equal makespans
@@ -323,19 +323,11 @@ def best_split(sc: SparseCosts, ids_in_order: np.ndarray, kd: DroneType,
             return got, way  # routes cut min-max: the given order
     else:
         got, way = Split([], np.zeros(0), kd.limit), -1
-    pts = np.asarray(sc.mission.flight_points)
-    xy = pts[1:, :2][ids_in_order]
-    nearest = np.asarray(sc.near)[ids_in_order, 0]
-    local = np.full(sc.mission.n, -1, dtype=np.int64)
-    local[ids_in_order] = np.arange(len(ids_in_order))
-    inside = local[nearest] >= 0  # a nearest target in another part: the nearest inside
-    nn = np.where(inside, local[np.maximum(nearest, 0)], -1)
-    if (nn < 0).any():
-        nn = _nearest_inside(xy, nn)
+    xy, nn, start = _inside(sc, ids_in_order)
     for w, flip in ((1, False), (2, True)):
         if w not in ways:
             continue
-        rows = ids_in_order[strip_order(xy, nn, pts[0, :2], flip)]
+        rows = ids_in_order[strip_order(xy, nn, start, flip)]
         other = split_part(sc, rows, kd, dose_all, None)
         if way < 0 or _total(other, kd) < _total(got, kd) * (1 - 1e-12):
             got, way = other, w
@@ -352,6 +344,21 @@ def build_part(sc: SparseCosts, ids_in_order: np.ndarray, kd: DroneType,
 
 def _total(split: Split, kd: DroneType) -> float:
     return float(split.work.sum()) + kd.swap * len(split.sorties)
+
+
+def _inside(sc: SparseCosts, ids: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """(points, nearest, base point) of the targets ``ids`` as ``strip_order`` takes them:
+    each one's nearest other target among ``ids`` (local indices; a nearest target
+    outside them: the nearest inside)."""
+    pts = np.asarray(sc.mission.flight_points)
+    xy = pts[1:, :2][ids]
+    nearest = np.asarray(sc.near)[ids, 0]
+    local = np.full(sc.mission.n, -1, dtype=np.int64)
+    local[ids] = np.arange(len(ids))
+    nn = np.where(nearest >= 0, local[np.maximum(nearest, 0)], -1)
+    if (nn < 0).any():
+        nn = _nearest_inside(xy, nn)
+    return xy, nn, pts[0, :2]
 
 
 def _nearest_inside(xy: np.ndarray, nn: np.ndarray) -> np.ndarray:
@@ -385,15 +392,9 @@ def _part(sc: SparseCosts, kd: DroneType, ids: np.ndarray, chunks: list[np.ndarr
 
 
 def part_rows(sc: SparseCosts, part: Part) -> Rows:
-    """The part's ``windows.Rows`` (its targets' nearest neighbours inside it)."""
-    pts = np.asarray(sc.mission.flight_points)
-    xy = pts[1:, :2][part.ids]
-    local = np.full(sc.mission.n, -1, dtype=np.int64)
-    local[part.ids] = np.arange(len(part.ids))
-    nn = local[np.asarray(sc.near)[part.ids, 0]]
-    if (nn < 0).any():
-        nn = _nearest_inside(xy, nn)
-    return rows_of(part, nn, xy, pts[0, :2])
+    """The part's ``strips.Rows`` (its targets' nearest neighbours inside it)."""
+    xy, nn, start = _inside(sc, part.ids)
+    return rows_of(xy, nn, start, int(np.count_nonzero(part.sol.rsize)))
 
 
 def _rebuild(part: Part) -> None:

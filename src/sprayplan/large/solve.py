@@ -38,9 +38,9 @@ from ..solvers.base import Progress, ProgressEvent, Result, Stop
 from ..sorties.repair import fit_true_times
 from ..sorties.schedule import assign, loads
 from ..stop import seconds_left
-from .balance import balanced, members
+from .balance import balanced
 from .costs import SparseCosts, sparse_costs
-from .strips import row_direction, strip_order
+from .strips import joined, pick_window, row_direction, rows_of, strip_order
 
 # the kernels, typed loosely: they take the solution's arrays splatted
 local_search: Any = cvrp.local_search
@@ -307,12 +307,7 @@ def recut(sol: Sortied, routes: list[int], rank: np.ndarray | None, sc: SparseCo
     sorties ``routes`` joined in the given order, each as it flies), split by
     ``split_turned`` on the legs the kernels know; (gain in total work + swaps, the
     new sorties) when that gains, else None."""
-    parts = [members(sol, r) for r in routes]
-    if rank is None:
-        tour = np.asarray([t for p in parts for t in p], dtype=np.int64)
-    else:
-        ids = np.asarray([t for p in parts for t in p], dtype=np.int64)
-        tour = ids[np.argsort(rank[ids], kind="stable")]
+    tour = joined(sol, routes, rank)
     now = float(sum(sol.rwork[r] for r in routes)) + lim.swap * len(routes)
     try:
         value, cut, _ = split_giant(sc, tour, lim, total=True, turns=turns,
@@ -419,15 +414,8 @@ def search(mission: Mission, *, method: str, stop: Stop, seed: int,
     xy = np.asarray(mission.flight_points, dtype=np.float64)
     along = np.ascontiguousarray(xy[1:, :2] @ row_direction(xy[1:, :2], np.asarray(sc.near)[:, 0]))
     keys = (along, np.ascontiguousarray(np.hypot(*(xy[1:, :2] - xy[0, :2]).T)))
-    ranks = []
-    for flip in (False, True):  # positions along the two strip tours
-        r = np.empty(n, dtype=np.float64)
-        r[strip_order(xy[1:, :2], np.asarray(sc.near)[:, 0], xy[0, :2], flip)] = np.arange(n)
-        ranks.append(r)
-    rank = ranks[0]
-    by_rank = np.argsort(rank, kind="stable")
-    place = np.argsort(by_rank, kind="stable")  # a target's position in by_rank
-    reach = max(1, n // max(1, len(sorties)))  # targets per sortie
+    rows = rows_of(xy[1:, :2], np.asarray(sc.near)[:, 0], xy[0, :2], len(sorties))
+    rank = rows.ranks[0]
     while not stop(history[-1][1]):
         left = seconds_left(stop)
         if left is not None and left <= FINISH_PER_TARGET * n:  # keep time for step 4
@@ -435,15 +423,9 @@ def search(mission: Mission, *, method: str, stop: Stop, seed: int,
         iteration += 1
         if rng.random() < RECUT_SHARE:  # a window of sorties along the rows, cut anew
             tick = time.perf_counter()
-            at = int(place[int(rng.integers(0, n))])
-            span = int(rng.integers(1, WINDOW + 1)) * reach
-            routes = np.unique(current.route[by_rank[max(0, at - span):at + span]])
-            order = routes[np.argsort([float(np.mean(rank[members(current, int(r))]))
-                                       for r in routes], kind="stable")].tolist()
-            kind = int(rng.integers(0, 3))
-            cut = recut(current, order, None if kind == 0 else ranks[kind - 1], sc, lim,
-                        turns, near, ncost)
-            if cut is not None and replace(current, order, cut[1], args[:7]):
+            picked, by = pick_window(current, rows, rng, WINDOW)
+            cut = recut(current, picked, by, sc, lim, turns, near, ncost)
+            if cut is not None and replace(current, picked, cut[1], args[:7]):
                 window = np.asarray([t for c in cut[1] for t in c], dtype=np.int64)
                 local_search(_around(window, near), 10 * len(window), n,
                              *current.arrays(), *args)

@@ -9,41 +9,13 @@ improvements at scale this way."""
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
 
 from .._kernels.split_sparse import split_turned, tour_turns
-from .balance import members
 from .solve import RTOL, WINDOW, _around, known_legs, linked, local_search, replace
-from .strips import strip_order
-
-
-@dataclass
-class Rows:
-    """A part's targets along its rows: the two strip tours' positions, the first's order
-    and each target's place in it, targets per sortie."""
-
-    ranks: tuple[np.ndarray, np.ndarray]
-    by_rank: np.ndarray
-    place: np.ndarray
-    reach: int
-
-
-def rows_of(part: Any, near0: np.ndarray, xy: np.ndarray, base_xy: np.ndarray) -> Rows:
-    """``Rows`` of ``part`` (a ``mixed.Part``); ``near0``: each local target's nearest
-    other target inside the part, ``xy`` the local targets' points."""
-    n = len(part.ids)
-    ranks = []
-    for flip in (False, True):
-        r = np.empty(n, dtype=np.float64)
-        r[strip_order(xy, near0, base_xy, flip)] = np.arange(n)
-        ranks.append(r)
-    by_rank = np.argsort(ranks[0], kind="stable")
-    sorties = max(1, int(np.count_nonzero(part.sol.rsize)))
-    return Rows((ranks[0], ranks[1]), by_rank, np.argsort(by_rank, kind="stable"),
-                max(1, n // sorties))
+from .strips import Rows, joined, pick_window
 
 
 def split_window(part: Any, tour: np.ndarray) -> tuple[float, list[list[int]]] | None:
@@ -70,18 +42,9 @@ def recut_window(part: Any, rows: Rows, rng: np.random.Generator) -> bool:
     """One window of ``part``'s sorties cut anew, in place; True when it gained."""
     sol = part.sol
     n = len(part.ids)
-    kd = part.kind
-    at = int(rows.place[int(rng.integers(0, n))])
-    span = int(rng.integers(1, WINDOW + 1)) * rows.reach
-    routes = np.unique(sol.route[rows.by_rank[max(0, at - span):at + span]])
-    rank0 = rows.ranks[0]
-    order = routes[np.argsort([float(np.mean(rank0[members(sol, int(r))])) for r in routes],
-                              kind="stable")].tolist()
-    way = int(rng.integers(0, 3))
-    ids = np.asarray([t for r in order for t in members(sol, r)], dtype=np.int64)
-    tour = ids if way == 0 else ids[np.argsort(rows.ranks[way - 1][ids], kind="stable")]
-    now = float(sum(sol.rwork[r] for r in order)) + kd.swap * len(order)
-    cut = split_window(part, tour)
+    order, by = pick_window(sol, rows, rng, WINDOW)
+    now = float(sum(sol.rwork[r] for r in order)) + part.kind.swap * len(order)
+    cut = split_window(part, joined(sol, order, by))
     if cut is None or not cut[0] < now - 1e-9 * max(1.0, now) or \
             not replace(sol, order, cut[1], part.args()[:7]):
         return False
