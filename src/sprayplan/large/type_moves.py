@@ -13,7 +13,6 @@ part-filled one, which the balance then fills.
 
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass
 from typing import Any
 
@@ -169,4 +168,4 @@ def type_moves(mission: Mission, kinds: list[Any], costs: list[SparseCosts],
                 groups[k].append(len(seqs) - 1)
         load[p], load[j] = load_of(p), load_of(j)
     out = [[seqs[i].tolist() for i in g] for g in groups]
-    return float(load.max()) if math.isfinite(load.max()) else math.inf, out
+    return float(load.max()), out
