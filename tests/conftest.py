@@ -8,6 +8,7 @@ import numpy as np
 import pytest
 
 from sprayplan import Mission
+from sprayplan._kernels import frozen as _frozen
 
 
 def random_mission(rng: np.random.Generator, n: int, m: int, *, tau: float | None = None,
@@ -20,13 +21,9 @@ def random_mission(rng: np.random.Generator, n: int, m: int, *, tau: float | Non
 
 
 def frozen(a: np.ndarray) -> np.ndarray:
-    """``a`` as the solvers hand their matrices to the kernels: read-only (Mission's cost and
-    time matrices are). numba compiles a kernel once per argument type and a writable array
-    is another type, so a test passing one would compile the kernel, and every kernel it
-    calls, a second time."""
-    a = np.array(a, copy=True)
-    a.setflags(write=False)
-    return a
+    """A read-only copy of ``a``, as the solvers hand arrays to the kernels
+    (``sprayplan._kernels.frozen``: a writable one would compile each kernel twice)."""
+    return _frozen(np.array(a, copy=True))
 
 
 def brute_force_split(cost: np.ndarray, tour: list[int], m: int, limit: float = np.inf) -> float:
